@@ -1,0 +1,1 @@
+"""Reading and writing files: images, atomic outputs, video sources and sinks."""

@@ -1,0 +1,1 @@
+"""Synthetic traffic-light scenes and sequences with exact ground truth (``tlr synth``)."""
