@@ -105,6 +105,127 @@ def cmd_demo_synth(args) -> int:
     return 0
 
 
+def cmd_train(args) -> int:
+    from tlr.config import load_config
+    from tlr.detector.config import DetectorExperiment
+
+    exp = load_config(args.config, DetectorExperiment)
+    if args.out:
+        import dataclasses
+        exp = dataclasses.replace(exp, train=dataclasses.replace(exp.train, out=args.out))
+    try:
+        from tlr.detector.train import train
+    except ImportError as e:
+        raise TlrError(f"training needs torch: pip install torch==2.13.0 'tlr[train]' ({e.name} is missing)") from None
+    last = train(exp, resume=args.resume, max_steps=args.max_steps)
+    print(f"checkpoint: {last}")
+    return 0
+
+
+def cmd_export(args) -> int:
+    try:
+        from tlr.detector.export import export_onnx, quantize_int8
+    except ImportError as e:
+        raise TlrError(f"export needs torch and onnx: pip install torch==2.13.0 'tlr[train]' ({e.name} is missing)") from None
+    report = export_onnx(args.checkpoint, args.out)
+    print(f"wrote {args.out} (ONNX vs PyTorch max abs diff {report['max_abs_diff']:.2e})")
+    if args.int8:
+        from tlr.datasets import filter_split, read_dataset
+        images = []
+        for path in args.calibration:
+            images += [s.image for s in filter_split(read_dataset(path), "train")]
+        quantize_int8(args.out, args.int8, images, limit=args.calibration_images)
+        print(f"wrote {args.int8} (INT8, calibrated on {min(len(images), args.calibration_images)} training images)")
+    return 0
+
+
+def _images_of(path: Path) -> list[Path]:
+    from tlr.io.files import IMAGE_SUFFIXES, list_images
+    if path.is_dir():
+        images = list_images(path)
+        if not images:
+            raise TlrError(f"no images in folder {path}")
+        return images
+    if not path.exists():
+        raise TlrError(f"input not found: {path}")
+    if path.suffix.lower() not in IMAGE_SUFFIXES:
+        raise TlrError(f"{path}: not an image (expected {', '.join(IMAGE_SUFFIXES)}) or a folder of images")
+    return [path]
+
+
+def cmd_detect(args) -> int:
+    from tlr.detector.runtime import DetectorRuntime
+    from tlr.io.files import read_image, write_image, write_text
+    from tlr.viz import draw_boxes
+
+    images = _images_of(Path(args.input))
+    det = DetectorRuntime(args.model, backend=args.backend, threads=args.threads, score_threshold=args.score)
+    out = Path(args.out)
+    records = []
+    progress = _Progress("detecting")
+    for i, path in enumerate(images):
+        frame = read_image(path)
+        dets = det(frame)
+        labels = [f"{det.class_names[s]} {c:.2f}" for s, c in zip(dets.state, dets.score)]
+        write_image(out / (path.stem + ".jpg"), draw_boxes(frame, dets.xyxy, dets.state, labels=labels))
+        records.append({"image": str(path), "detections": [
+            {"box": [round(float(v), 1) for v in b], "score": round(float(c), 4), "state": det.class_names[s]}
+            for b, c, s in zip(dets.xyxy, dets.score, dets.state)]})
+        progress(i + 1, len(images))
+    write_text(out / "detections.json", json.dumps(records, indent=1))
+    n = sum(len(r["detections"]) for r in records)
+    print(f"{n} lights in {len(images)} images ({det.backend}); drawn into {out}")
+    return 0
+
+
+def cmd_eval_detection(args) -> int:
+    from tlr.datasets import filter_split, read_dataset
+    from tlr.detector.runtime import DetectorRuntime
+    from tlr.eval.detection import evaluate_detector, format_table
+    from tlr.io.files import write_text
+
+    samples = filter_split(read_dataset(args.labels), args.split)
+    for extra in args.more_labels or []:
+        samples += filter_split(read_dataset(extra), args.split)
+    if not samples:
+        raise TlrError(f"no images in {args.labels}" + (f" with split {args.split!r}" if args.split else ""))
+    det = DetectorRuntime(args.model, backend=args.backend, threads=args.threads)
+    threshold = det.score_threshold if args.score is None else args.score
+    result = evaluate_detector(lambda f: det(f, score_threshold=0.01), samples, score_threshold=threshold,
+                               progress=_Progress("evaluating"))
+    result.update({"model": str(det.path), "backend": det.backend, "labels": [args.labels] + list(args.more_labels or []),
+                   "split": args.split})
+    print(format_table(result))
+    if args.json:
+        write_text(args.json, json.dumps(result, indent=2))
+    return 0
+
+
+def cmd_eval_tracking(args) -> int:
+    from tlr.datasets import filter_split, read_dataset
+    from tlr.eval.tracking import evaluate_tracking, save_plots
+    from tlr.io.files import write_text
+    from tlr.tracking.features import parse_channels
+
+    try:
+        channels = parse_channels(args.channels)
+    except ValueError as e:
+        raise TlrError(str(e)) from None
+    samples = filter_split(read_dataset(args.labels), args.split)
+    r = evaluate_tracking(samples, tracker=args.tracker, channels=channels,
+                          frames_dir=Path(args.frames) if args.frames else None,
+                          precision_px=args.precision_px, seed=args.seed, min_length=args.min_length,
+                          min_height=args.min_height)
+    name = args.tracker if args.tracker != "icft" else f"icft {r['channels']}"
+    print(f"{name}: {r['sequences']} light sequences, {r['frames']} frames")
+    print(f"mean IoU {r['mean_iou']:.3f}  AUC {r['auc']:.3f}  centre error {r['centre_error']:.2f} px  "
+          f"precision@{args.precision_px:g}px {r['precision']:.3f}  {r['fps']:.0f} frames/s")
+    if args.json:
+        write_text(args.json, json.dumps(r, indent=2))
+        save_plots({name: r}, Path(args.json).with_suffix(""))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from tlr import __version__
     from tlr.datasets import READ_FORMATS, WRITE_FORMATS
@@ -151,6 +272,57 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--backgrounds", help="folder of background images instead of procedural scenes")
     q.add_argument("--crops", help="folder with red/ yellow/ green/ crops to paste instead of drawn heads")
     q.set_defaults(func=cmd_synth)
+
+    q = sub.add_parser("train", help="train the detector (needs the [train] extra)")
+    q.add_argument("--config", required=True, help="experiment YAML (see configs/detector.yaml)")
+    q.add_argument("--out", help="override train.out (checkpoints, log)")
+    q.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    q.add_argument("--max-steps", type=int, help="stop after this many steps (smoke tests)")
+    q.set_defaults(func=cmd_train)
+
+    q = sub.add_parser("export", help="checkpoint -> ONNX with metadata (needs the [train] extra)")
+    q.add_argument("checkpoint")
+    q.add_argument("--out", required=True, help="ONNX file to write")
+    q.add_argument("--int8", help="also write a statically quantised INT8 model here")
+    q.add_argument("--calibration", nargs="+", default=["../shared/data/dtld/labels.csv"],
+                   help="label files whose train images calibrate INT8")
+    q.add_argument("--calibration-images", type=int, default=64)
+    q.set_defaults(func=cmd_export)
+
+    def runtime_args(q):
+        q.add_argument("--model", help="ONNX model (default: the shipped one)")
+        q.add_argument("--backend", default="auto", choices=["auto", "openvino", "openvino-fp32", "onnxruntime"])
+        q.add_argument("--threads", type=int, default=2, help="inference threads")
+
+    q = sub.add_parser("detect", help="detect lights in an image or a folder of images")
+    q.add_argument("input")
+    q.add_argument("--out", required=True)
+    q.add_argument("--score", type=float, help="score threshold (default: the model's operating point)")
+    runtime_args(q)
+    q.set_defaults(func=cmd_detect)
+
+    ev = sub.add_parser("eval", help="evaluate detection, tracking or the pipeline").add_subparsers(dest="eval_command", required=True)
+    q = ev.add_parser("detection", help="precision/recall/F1/AP of the detector on labelled images")
+    q.add_argument("--labels", required=True, help="label file (any readable format); images resolve relative to it")
+    q.add_argument("--more-labels", nargs="*", help="further label files scored together with --labels")
+    q.add_argument("--split", help="only this split (e.g. val)")
+    q.add_argument("--score", type=float, help="operating threshold (default: the model's)")
+    q.add_argument("--json", help="write the metrics here")
+    runtime_args(q)
+    q.set_defaults(func=cmd_eval_detection)
+
+    q = ev.add_parser("tracking", help="single-target tracking protocol (paper 3.3)")
+    q.add_argument("--labels", required=True)
+    q.add_argument("--frames", help="folder of the frames in name order (default: the labelled images' folder)")
+    q.add_argument("--split")
+    q.add_argument("--tracker", default="icft", choices=["icft", "csrt", "kcf", "mosse"])
+    q.add_argument("--channels", default="hsv+lbp", help="ICFT feature channels: '+'-joined hsv, lbp, hog")
+    q.add_argument("--precision-px", type=float, default=5.0, help="centre-error threshold for precision")
+    q.add_argument("--min-length", type=int, default=3, help="shortest light sequence scored (frames)")
+    q.add_argument("--min-height", type=float, default=0.0, help="skip lights whose first box is shorter (px)")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--json", help="write metrics here, and success/precision plots beside it")
+    q.set_defaults(func=cmd_eval_tracking)
 
     q = sub.add_parser("demo", help="the embedded default: a synthetic clip, processed, into a folder")
     q.add_argument("--out", default="tlr_demo", help="output folder (default ./tlr_demo)")

@@ -90,9 +90,12 @@ class World:
     def camera(self, t: float) -> tuple[float, float, float]:
         """(camera_z, yaw, pitch) at time t; jitter is a deterministic function of t."""
         yaw = self.pan_amp * math.sin(2 * math.pi * self.pan_freq * t)
-        k = t * 30.0
-        jy = math.sin(k * 1.7 + self.seed) * 0.6 + math.sin(k * 4.3 + 2 * self.seed) * 0.4
-        jp = math.sin(k * 2.3 + 3 * self.seed) * 0.6 + math.sin(k * 5.9 + self.seed) * 0.4
+        # body vibration: smooth oscillations at 1.3, 3.1 and 8.7 Hz (suspension, road, engine)
+        ph = float(self.seed)
+        jy = 0.6 * math.sin(2 * math.pi * 1.3 * t + ph) + 0.3 * math.sin(2 * math.pi * 3.1 * t + 2 * ph) \
+            + 0.1 * math.sin(2 * math.pi * 8.7 * t + 3 * ph)
+        jp = 0.6 * math.sin(2 * math.pi * 1.7 * t + 4 * ph) + 0.3 * math.sin(2 * math.pi * 3.7 * t + 5 * ph) \
+            + 0.1 * math.sin(2 * math.pi * 9.3 * t + 6 * ph)
         return self.speed * t, yaw + self.vibration * jy, self.vibration * jp
 
     def project(self, x: float, y: float, zr: float, yaw: float, pitch: float) -> tuple[float, float]:

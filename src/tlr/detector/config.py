@@ -1,0 +1,112 @@
+"""The detector's configuration schema (no torch here: the runtime reads it from model metadata)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from tlr.errors import TlrError
+
+#: The paper's Table 3 variants: (keep first residual stage, filter multiplier, fusion, strides).
+VARIANTS = {
+    "ours": (True, 1.0, "add", (8, 16, 32)),
+    "mf": (True, 2.0, "concat", (8, 16, 32)),
+    "br": (False, 1.0, "concat", (4, 8, 16)),
+    "mu": (True, 1.0, "concat", (4, 16, 32)),
+    "mfbr": (False, 2.0, "concat", (4, 8, 16)),
+}
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Network shape. ``variant`` picks a Table 3 row; ``strides`` overrides its output strides
+    (any subset of 4, 8, 16, 32 in increasing order)."""
+
+    variant: str = "ours"
+    width: float = 1.0                 # channel multiplier on top of the variant's
+    strides: tuple[int, ...] | None = None
+    num_classes: int = 4
+    input_width: int = 512             # network input, pixels (multiple of the largest stride)
+    input_height: int = 288
+
+    def resolved(self) -> tuple[bool, float, str, tuple[int, ...]]:
+        if self.variant not in VARIANTS:
+            raise TlrError(f"model.variant must be one of {', '.join(VARIANTS)}, got {self.variant!r}")
+        first, mult, fusion, strides = VARIANTS[self.variant]
+        strides = tuple(self.strides) if self.strides else strides
+        if list(strides) != sorted(set(strides)) or not set(strides) <= {4, 8, 16, 32}:
+            raise TlrError(f"model.strides must be increasing values from 4, 8, 16, 32, got {strides}")
+        if self.input_width % max(strides) or self.input_height % max(strides):
+            raise TlrError(f"model input {self.input_width}x{self.input_height} must be a multiple of stride {max(strides)}")
+        return first, mult * self.width, fusion, strides
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """Training data: label files (any readable format) with the split to take, plus synthetic
+    stills generated before training."""
+
+    labels: tuple[str, ...] = ()
+    split: str | None = "train"
+    synth_stills: int = 0              # synthetic stills with drawn heads
+    synth_paste: int = 0               # stills with real crops pasted on real backgrounds
+    paste_crops: str | None = None
+    paste_backgrounds: str | None = None
+    crop_width: int = 320              # training crop, pixels of the network's input scale
+    crop_height: int = 320
+    scale_jitter: tuple[float, float] = (0.6, 1.6)
+    light_centred_crops: float = 0.7   # fraction of crops centred near a labelled light
+    flip: float = 0.5
+    brightness: float = 0.25
+    contrast: float = 0.25
+    blur: float = 0.2                  # probability of a small Gaussian blur
+    noise: float = 4.0                 # std of additive Gaussian noise (0-255 scale), max
+
+
+@dataclass(frozen=True)
+class LossConfig:
+    radius: float = 1.0                # positives: cells whose centre lies within radius*stride of the box centre
+    obj_weight: float = 1.0
+    box_weight: float = 2.0
+    cls_weight: float = 1.0
+    focal_gamma: float = 2.0
+    focal_alpha: float = 0.25
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    seed: int = 0
+    epochs: int = 20
+    steps_per_epoch: int = 300
+    batch_size: int = 16
+    lr: float = 2e-3
+    weight_decay: float = 5e-4
+    warmup_steps: int = 200
+    ema_decay: float = 0.999
+    bf16: bool = True
+    channels_last: bool = True
+    workers: int = 1
+    threads: int = 0                   # torch intra-op threads, 0 = library default
+    out: str = "runs/detector"
+    val_labels: tuple[str, ...] = ()
+    val_split: str | None = "val"
+    val_every: int = 1                 # epochs
+    val_limit: int = 0                 # images per val run (0 = all)
+
+
+@dataclass(frozen=True)
+class DetectConfig:
+    """Post-processing at run time and in evaluation."""
+
+    score_threshold: float = 0.35      # the operating point
+    nms_iou: float = 0.45
+    max_detections: int = 100
+    min_score_for_ap: float = 0.01     # keep low-score boxes for AP
+
+
+@dataclass(frozen=True)
+class DetectorExperiment:
+    model: ModelConfig = field(default_factory=ModelConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    loss: LossConfig = field(default_factory=LossConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    detect: DetectConfig = field(default_factory=DetectConfig)

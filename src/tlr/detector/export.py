@@ -1,0 +1,141 @@
+"""``tlr export``: checkpoint -> ONNX with metadata, checked against PyTorch; optional INT8.
+
+Metadata (``metadata_props`` of the ONNX model, JSON values): ``tlr_input_size`` [w, h],
+``tlr_strides``, ``tlr_class_names``, ``tlr_config`` (the resolved experiment),
+``tlr_code_version``, ``tlr_format`` = ``tlr-detector-1``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from tlr import __version__
+from tlr.config import from_dict
+from tlr.detector.config import DetectorExperiment
+from tlr.detector.model import Detector
+from tlr.errors import TlrError
+from tlr.io.files import atomic_path
+
+log = logging.getLogger(__name__)
+FORMAT = "tlr-detector-1"
+
+
+def load_checkpoint(path: str | Path) -> tuple[Detector, DetectorExperiment, dict]:
+    path = Path(path)
+    if not path.is_file():
+        raise TlrError(f"checkpoint not found: {path}")
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as e:  # torch raises many types for a corrupt or foreign file
+        raise TlrError(f"{path}: not a readable PyTorch checkpoint ({type(e).__name__})") from None
+    if not isinstance(ck, dict) or "model" not in ck or "config" not in ck:
+        raise TlrError(f"{path}: not a tlr checkpoint (expected 'model' and 'config' entries)")
+    exp = from_dict(DetectorExperiment, ck["config"], f"{path}:config")
+    model = Detector(exp.model)
+    model.load_state_dict(ck["model"])
+    return model.eval(), exp, ck
+
+
+def export_onnx(checkpoint: str | Path, out: str | Path, *, check: bool = True, opset: int = 17) -> dict:
+    """Export the EMA weights to ONNX (fixed input size), write metadata, and check that ONNX
+    Runtime reproduces PyTorch's outputs on a random and a real-looking input."""
+    import onnx
+
+    model, exp, ck = load_checkpoint(checkpoint)
+    m = exp.model
+    x = torch.rand(1, 3, m.input_height, m.input_width)
+    names = [f"stride{s}" for s in model.strides]
+    out = Path(out)
+    with atomic_path(out) as tmp:
+        torch.onnx.export(model, (x,), str(tmp), input_names=["image"], output_names=names, opset_version=opset,
+                          dynamo=False)
+        proto = onnx.load(str(tmp))
+        from tlr.config import to_dict
+        meta = {"tlr_format": FORMAT, "tlr_input_size": [m.input_width, m.input_height],
+                "tlr_strides": list(model.strides), "tlr_class_names": ck.get("class_names"),
+                "tlr_config": to_dict(exp), "tlr_code_version": __version__,
+                "tlr_train_step": ck.get("step"), "tlr_metrics": ck.get("metrics")}
+        for k, v in meta.items():
+            p = proto.metadata_props.add()
+            p.key, p.value = k, json.dumps(v)
+        onnx.save(proto, str(tmp))
+        report = {"max_abs_diff": None}
+        if check:
+            report = check_parity(model, tmp)
+            if report["max_abs_diff"] > 1e-3 * max(1.0, report["max_abs_output"]):
+                raise TlrError(f"ONNX and PyTorch outputs differ by {report['max_abs_diff']:.2e}; export refused")
+    return report
+
+
+def check_parity(model: Detector, onnx_path: Path) -> dict:
+    import onnxruntime as ort
+
+    sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
+    shape = sess.get_inputs()[0].shape
+    rng = np.random.default_rng(0)
+    worst, scale = 0.0, 0.0
+    for x in (rng.random((1, 3, shape[2], shape[3]), dtype=np.float32),
+              np.full((1, 3, shape[2], shape[3]), 0.45, np.float32)):
+        with torch.no_grad():
+            ref = [o.numpy() for o in model(torch.from_numpy(x))]
+        got = sess.run(None, {"image": x})
+        for r, g in zip(ref, got):
+            worst = max(worst, float(np.abs(r - g).max()))
+            scale = max(scale, float(np.abs(r).max()))
+    return {"max_abs_diff": worst, "max_abs_output": scale}
+
+
+def quantize_int8(onnx_path: str | Path, out: str | Path, calibration_images: list[Path], limit: int = 64) -> None:
+    """Static INT8 quantisation (QDQ, per-channel weights) with ONNX Runtime, calibrated on
+    letterboxed training images."""
+    from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
+    from onnxruntime.quantization.shape_inference import quant_pre_process
+
+    from tlr.detector.postprocess import Letterbox, to_input_tensor
+    from tlr.io.files import read_image
+
+    onnx_path, out = Path(onnx_path), Path(out)
+    meta = read_metadata(onnx_path)
+    w, h = meta["tlr_input_size"]
+    images = calibration_images[:: max(1, len(calibration_images) // limit)][:limit]
+    if not images:
+        raise TlrError("INT8 calibration needs at least one image")
+
+    class Reader(CalibrationDataReader):
+        def __init__(self):
+            self.it = iter(images)
+
+        def get_next(self):
+            p = next(self.it, None)
+            if p is None:
+                return None
+            img = read_image(p)
+            lb = Letterbox.fit(img.shape[1], img.shape[0], w, h)
+            return {"image": to_input_tensor(lb.apply(img, w, h))}
+
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as td, atomic_path(out) as tmp:
+        pre = Path(td) / "pre.onnx"
+        quant_pre_process(str(onnx_path), str(pre), skip_symbolic_shape=True)
+        quantize_static(str(pre), str(tmp), Reader(), quant_format=QuantFormat.QDQ, per_channel=True,
+                        activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8)
+        import onnx
+        proto = onnx.load(str(tmp))
+        del proto.metadata_props[:]
+        for k, v in meta.items():
+            p = proto.metadata_props.add()
+            p.key, p.value = k, json.dumps(v)
+        onnx.save(proto, str(tmp))
+
+
+def read_metadata(path: Path) -> dict:
+    import onnx
+
+    proto = onnx.load(str(path), load_external_data=False)
+    return {p.key: json.loads(p.value) for p in proto.metadata_props}

@@ -1,0 +1,118 @@
+"""Run-time detection without torch: an exported ONNX model on OpenVINO (bf16 where the CPU
+supports it) or ONNX Runtime, chosen automatically with an override; explicit thread count;
+any input frame size; shared numpy decode and NMS; boxes in original-frame pixels."""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from tlr.detector.postprocess import Letterbox, postprocess, to_input_tensor
+from tlr.errors import TlrError
+from tlr.types import Detections
+
+log = logging.getLogger(__name__)
+FORMAT = "tlr-detector-1"
+DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "models" / "detector.onnx"
+BACKENDS = ("auto", "openvino", "openvino-fp32", "onnxruntime")
+
+
+def _read_onnx_metadata(path: Path) -> dict:
+    """Metadata from the ONNX file through ONNX Runtime (no onnx package needed at run time)."""
+    import onnxruntime as ort
+
+    try:
+        sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    except Exception as e:
+        raise TlrError(f"{path}: not a loadable ONNX model ({str(e).splitlines()[0][:120]})") from None
+    raw = sess.get_modelmeta().custom_metadata_map
+    if raw.get("tlr_format") is None:
+        raise TlrError(f"{path}: an ONNX model without tlr metadata (export it with 'tlr export')")
+    meta = {k: json.loads(v) for k, v in raw.items()}
+    if meta["tlr_format"] != FORMAT:
+        raise TlrError(f"{path}: model format {meta['tlr_format']!r}, this tlr reads {FORMAT!r}")
+    return meta, sess
+
+
+class DetectorRuntime:
+    """``DetectorRuntime(model_path)(frame_bgr) -> Detections`` in frame pixels.
+
+    Args:
+        model: path of an ONNX file written by ``tlr export`` (default: the shipped model).
+        backend: ``auto`` (OpenVINO if importable, else ONNX Runtime), ``openvino`` (bf16 where
+            the CPU has it), ``openvino-fp32``, or ``onnxruntime``.
+        threads: inference threads (explicit, so the runtime cannot starve the tracker).
+        score_threshold, nms_iou, max_detections: post-processing; default from the model's config.
+    """
+
+    def __init__(self, model: str | Path | None = None, *, backend: str = "auto", threads: int = 1,
+                 score_threshold: float | None = None, nms_iou: float | None = None, max_detections: int | None = None):
+        path = Path(model) if model else DEFAULT_MODEL
+        if not path.is_file():
+            raise TlrError(f"model file not found: {path}")
+        if backend not in BACKENDS:
+            raise TlrError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+        if threads < 1:
+            raise TlrError(f"threads must be >= 1, got {threads}")
+        meta, ort_sess = _read_onnx_metadata(path)
+        self.path, self.meta = path, meta
+        self.input_width, self.input_height = meta["tlr_input_size"]
+        self.strides = tuple(meta["tlr_strides"])
+        self.class_names = meta["tlr_class_names"]
+        detect = meta["tlr_config"].get("detect", {})
+        self.score_threshold = detect.get("score_threshold", 0.35) if score_threshold is None else score_threshold
+        self.nms_iou = detect.get("nms_iou", 0.45) if nms_iou is None else nms_iou
+        self.max_detections = detect.get("max_detections", 100) if max_detections is None else max_detections
+        self.backend = self._open(path, backend, threads, ort_sess)
+
+    def _open(self, path: Path, backend: str, threads: int, ort_sess) -> str:
+        if backend in ("auto", "openvino", "openvino-fp32"):
+            try:
+                import openvino as ov
+            except ImportError:
+                if backend != "auto":
+                    raise TlrError("backend openvino needs the openvino package: pip install openvino") from None
+            else:
+                core = ov.Core()
+                caps = core.get_property("CPU", "OPTIMIZATION_CAPABILITIES")
+                bf16 = backend != "openvino-fp32" and "BF16" in caps
+                cfg = {"INFERENCE_NUM_THREADS": threads, "INFERENCE_PRECISION_HINT": "bf16" if bf16 else "f32",
+                       "PERFORMANCE_HINT": "LATENCY"}
+                compiled = core.compile_model(str(path), "CPU", cfg)
+                self._request = compiled.create_infer_request()
+                self._outputs = compiled.outputs
+                self._run = self._run_openvino
+                return "openvino-bf16" if bf16 else "openvino-fp32"
+        import onnxruntime as ort
+
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = threads
+        opts.inter_op_num_threads = 1
+        self._sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        self._run = self._run_ort
+        return "onnxruntime"
+
+    def _run_openvino(self, x: np.ndarray) -> list[np.ndarray]:
+        res = self._request.infer({0: x})
+        return [res[o][0] for o in self._outputs]
+
+    def _run_ort(self, x: np.ndarray) -> list[np.ndarray]:
+        return [o[0] for o in self._sess.run(None, {"image": x})]
+
+    def raw(self, frame: np.ndarray) -> tuple[list[np.ndarray], Letterbox]:
+        if frame.ndim == 2:
+            frame = np.repeat(frame[..., None], 3, axis=2)
+        if frame.ndim != 3 or frame.shape[2] != 3 or frame.dtype != np.uint8:
+            raise TlrError(f"frames must be BGR uint8 (H, W, 3), got {frame.dtype} {frame.shape}")
+        lb = Letterbox.fit(frame.shape[1], frame.shape[0], self.input_width, self.input_height)
+        x = to_input_tensor(lb.apply(frame, self.input_width, self.input_height))
+        return self._run(x), lb
+
+    def __call__(self, frame: np.ndarray, score_threshold: float | None = None) -> Detections:
+        outs, lb = self.raw(frame)
+        return postprocess(outs, self.strides, lb,
+                           score_threshold=self.score_threshold if score_threshold is None else score_threshold,
+                           nms_iou=self.nms_iou, max_detections=self.max_detections)

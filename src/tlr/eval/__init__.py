@@ -1,0 +1,1 @@
+"""Evaluation: matching, detection / tracking / pipeline metrics, plots and reports."""

@@ -1,0 +1,182 @@
+"""Integrated channel features of many windows at once.
+
+Each particle's window is resampled to one fixed patch (``patch_w x patch_h`` px) with a single
+``cv2.remap`` call, so every histogram below is a vectorised operation over particles:
+
+* HSV: hue histogram (``hue_bins``) and saturation histogram (``sat_bins``) of the patch;
+* LBP: the 8-neighbour local binary pattern code of every inner pixel, mapped to the 59
+  "uniform" classes, histogrammed per cell (``cells_x x cells_y``), cells concatenated;
+* HOG: unsigned gradient orientation (``hog_bins``) histograms weighted by magnitude, per cell.
+
+All histograms are normalised to sum 1 (a uniform histogram where a window has no mass).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+CHANNELS = ("hsv", "lbp", "hog")
+
+
+def parse_channels(text: str) -> tuple[str, ...]:
+    """``"hsv+lbp"`` -> ("hsv", "lbp"); raises ValueError on unknown names."""
+    names = {c.strip().lower() for c in text.split("+") if c.strip()}
+    bad = names - set(CHANNELS)
+    if not names or bad:
+        raise ValueError(f"channels must be a '+'-joined subset of {', '.join(CHANNELS)}, got {text!r}")
+    return tuple(c for c in CHANNELS if c in names)
+
+
+def _uniform_lbp_lut() -> np.ndarray:
+    """Code (0..255) -> class: 58 uniform patterns (<= 2 bit transitions) get 0..57, the rest 58."""
+    lut = np.full(256, 58, np.int64)
+    k = 0
+    for code in range(256):
+        bits = [(code >> i) & 1 for i in range(8)]
+        transitions = sum(bits[i] != bits[(i + 1) % 8] for i in range(8))
+        if transitions <= 2:
+            lut[code] = k
+            k += 1
+    return lut
+
+
+UNIFORM_LUT = _uniform_lbp_lut()
+LBP_CLASSES = 59
+
+
+@dataclass(frozen=True)
+class FeatureConfig:
+    patch_w: int = 12          # feature window size in pixels (a light's box is resampled to it)
+    patch_h: int = 24
+    hue_bins: int = 16
+    sat_bins: int = 8
+    cells_x: int = 1
+    cells_y: int = 3           # one cell per lamp of a 3-lamp head
+    hog_bins: int = 9
+
+
+def patch_shape(cfg: FeatureConfig, box_w: float, box_h: float) -> tuple[int, int]:
+    """Patch (w, h) for a target: the configured size, transposed for a horizontal light."""
+    return (cfg.patch_h, cfg.patch_w) if box_w > box_h else (cfg.patch_w, cfg.patch_h)
+
+
+def sample_patches(image: np.ndarray, boxes: np.ndarray, pw: int, ph: int, interpolation=cv2.INTER_LINEAR) -> np.ndarray:
+    """Resample every box (N, 4 xyxy, image pixels) to a (ph, pw) patch -> (N, ph, pw[, C]).
+
+    Windows reaching past the border read replicated border pixels."""
+    n = len(boxes)
+    u = (np.arange(pw, dtype=np.float32) + 0.5) / pw
+    v = (np.arange(ph, dtype=np.float32) + 0.5) / ph
+    x1, y1, x2, y2 = (boxes[:, i].astype(np.float32)[:, None] for i in range(4))
+    mx = np.broadcast_to((x1 + (x2 - x1) * u[None, :])[:, None, :], (n, ph, pw)).reshape(n * ph, pw) - 0.5
+    my = np.broadcast_to((y1 + (y2 - y1) * v[None, :])[:, :, None], (n, ph, pw)).reshape(n * ph, pw) - 0.5
+    out = cv2.remap(image, np.ascontiguousarray(mx), np.ascontiguousarray(my), interpolation, borderMode=cv2.BORDER_REPLICATE)
+    return out.reshape((n, ph, pw) + image.shape[2:])
+
+
+def _normalise(h: np.ndarray) -> np.ndarray:
+    s = h.sum(axis=1, keepdims=True)
+    return np.where(s > 0, h / np.maximum(s, 1e-12), 1.0 / h.shape[1])
+
+
+def _hist(values: np.ndarray, bins: int, weights: np.ndarray | None = None) -> np.ndarray:
+    """values (N, P) ints in [0, bins) -> (N, bins) counts (weighted), one bincount for all rows."""
+    n = values.shape[0]
+    flat = (values + bins * np.arange(n)[:, None]).ravel()
+    h = np.bincount(flat, weights=None if weights is None else weights.ravel(), minlength=n * bins)
+    return h.reshape(n, bins).astype(np.float64)
+
+
+def hsv_histograms(hsv_patches: np.ndarray, cfg: FeatureConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(N, ph, pw, 3) OpenCV HSV uint8 (H in 0..179) -> hue (N, hue_bins), saturation (N, sat_bins)."""
+    n = hsv_patches.shape[0]
+    h = (hsv_patches[..., 0].reshape(n, -1).astype(np.int64) * cfg.hue_bins) // 180
+    s = (hsv_patches[..., 1].reshape(n, -1).astype(np.int64) * cfg.sat_bins) // 256
+    return _normalise(_hist(h, cfg.hue_bins)), _normalise(_hist(s, cfg.sat_bins))
+
+
+def _cell_index(ph: int, pw: int, cfg: FeatureConfig) -> np.ndarray:
+    cy = np.minimum(np.arange(ph) * cfg.cells_y // ph, cfg.cells_y - 1)
+    cx = np.minimum(np.arange(pw) * cfg.cells_x // pw, cfg.cells_x - 1)
+    return (cy[:, None] * cfg.cells_x + cx[None, :]).ravel()
+
+
+def lbp_codes(grey: np.ndarray) -> np.ndarray:
+    """(N, ph, pw) grey -> (N, ph-2, pw-2) 8-bit LBP codes: bit k set where neighbour k >= centre."""
+    c = grey[:, 1:-1, 1:-1]
+    code = np.zeros(c.shape, np.int64)
+    offsets = ((-1, -1), (-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1))
+    H, W = grey.shape[1:]
+    for k, (dy, dx) in enumerate(offsets):
+        nb = grey[:, 1 + dy:H - 1 + dy, 1 + dx:W - 1 + dx]
+        code |= (nb >= c).astype(np.int64) << k
+    return code
+
+
+def lbp_histograms(grey_patches: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
+    """(N, ph, pw) grey -> (N, cells * 59) cell-wise uniform-LBP histograms, concatenated."""
+    n, ph, pw = grey_patches.shape
+    cls = UNIFORM_LUT[lbp_codes(grey_patches)].reshape(n, -1)
+    cells = _cell_index(ph - 2, pw - 2, cfg)
+    ncell = cfg.cells_x * cfg.cells_y
+    return _normalise(_hist(cls + LBP_CLASSES * cells[None, :], LBP_CLASSES * ncell))
+
+
+def hog_histograms(grey_patches: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
+    """(N, ph, pw) grey -> (N, cells * hog_bins): magnitude-weighted unsigned orientation histograms."""
+    g = grey_patches.astype(np.float32)
+    n, ph, pw = g.shape
+    gx = g[:, 1:-1, 2:] - g[:, 1:-1, :-2]
+    gy = g[:, 2:, 1:-1] - g[:, :-2, 1:-1]
+    mag = np.sqrt(gx * gx + gy * gy).reshape(n, -1)
+    ang = np.arctan2(gy, gx) % np.pi
+    b = np.minimum((ang * (cfg.hog_bins / np.pi)).astype(np.int64), cfg.hog_bins - 1).reshape(n, -1)
+    cells = _cell_index(ph - 2, pw - 2, cfg)
+    return _normalise(_hist(b + cfg.hog_bins * cells[None, :], cfg.hog_bins * cfg.cells_x * cfg.cells_y, mag))
+
+
+def bhattacharyya(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """rho[p, q] = sum_u sqrt(p_u q_u) for each row of p (N, m) against q (m,) -> (N,)."""
+    return np.sqrt(p) @ np.sqrt(q)
+
+
+@dataclass
+class ChannelFeatures:
+    """The histograms of N windows; absent channels are None."""
+
+    hue: np.ndarray | None = None
+    sat: np.ndarray | None = None
+    lbp: np.ndarray | None = None
+    hog: np.ndarray | None = None
+
+    def take(self, i: int) -> "ChannelFeatures":
+        return ChannelFeatures(*(None if a is None else a[i].copy() for a in (self.hue, self.sat, self.lbp, self.hog)))
+
+
+def compute_features(frame: np.ndarray, boxes: np.ndarray, channels: tuple[str, ...], cfg: FeatureConfig,
+                     patch: tuple[int, int]) -> ChannelFeatures:
+    """Features of every box (N, 4 xyxy) in a BGR uint8 frame. Colour conversion is done on the
+    region the boxes cover only."""
+    H, W = frame.shape[:2]
+    x1 = int(max(0, np.floor(boxes[:, 0].min()) - 2)); y1 = int(max(0, np.floor(boxes[:, 1].min()) - 2))
+    x2 = int(min(W, np.ceil(boxes[:, 2].max()) + 2)); y2 = int(min(H, np.ceil(boxes[:, 3].max()) + 2))
+    if x2 <= x1 or y2 <= y1:  # every window outside the frame: read the nearest border
+        x1, y1 = min(max(0, x1), W - 1), min(max(0, y1), H - 1)
+        x2, y2 = x1 + 1, y1 + 1
+    roi = frame[y1:y2, x1:x2]
+    local = boxes - np.array([x1, y1, x1, y1], np.float32)
+    pw, ph = patch
+    out = ChannelFeatures()
+    if "hsv" in channels:
+        hsv = cv2.cvtColor(roi, cv2.COLOR_BGR2HSV)
+        out.hue, out.sat = hsv_histograms(sample_patches(hsv, local, pw, ph, cv2.INTER_NEAREST), cfg)
+    if "lbp" in channels or "hog" in channels:
+        grey = sample_patches(cv2.cvtColor(roi, cv2.COLOR_BGR2GRAY), local, pw, ph)
+        if "lbp" in channels:
+            out.lbp = lbp_histograms(grey, cfg)
+        if "hog" in channels:
+            out.hog = hog_histograms(grey, cfg)
+    return out
