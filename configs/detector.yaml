@@ -22,7 +22,7 @@ data:
   scale_jitter: [0.6, 1.6]
 train:
   seed: 0
-  epochs: 15
+  epochs: 22
   steps_per_epoch: 400
   batch_size: 16
   lr: 0.002
@@ -34,7 +34,7 @@ train:
     - ../shared/data/dtld/labels.csv
     - ../shared/data/apollo/labels.csv
   val_split: val
-  val_every: 3
+  val_every: 4
 detect:
   score_threshold: 0.35
   nms_iou: 0.45

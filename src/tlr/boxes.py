@@ -63,7 +63,23 @@ def ioa_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float) -> np.ndarray:
-    """Greedy non-maximum suppression. Returns kept indices, highest score first."""
+    """Greedy non-maximum suppression (OpenCV's ``dnn.NMSBoxes``). Returns kept indices, highest
+    score first. ``nms_reference`` is the plain numpy version it is tested against."""
+    import cv2
+
+    boxes = np.asarray(boxes, np.float32).reshape(-1, 4)
+    scores = np.asarray(scores, np.float32).reshape(-1)
+    if len(boxes) == 0:
+        return np.zeros(0, np.int64)
+    xywh = np.concatenate([boxes[:, :2], boxes[:, 2:] - boxes[:, :2]], 1)
+    # NMSBoxes keeps scores above a threshold >= 0; shift by 1 so every box counts (order unchanged)
+    keep = cv2.dnn.NMSBoxes(xywh.tolist(), (scores.astype(np.float64) + 1.0).tolist(), 0.0, float(iou_threshold))
+    keep = np.asarray(keep, np.int64).reshape(-1)
+    return keep[np.argsort(-scores[keep], kind="stable")]
+
+
+def nms_reference(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float) -> np.ndarray:
+    """Greedy non-maximum suppression in numpy. Returns kept indices, highest score first."""
     boxes = np.asarray(boxes, dtype=np.float32).reshape(-1, 4)
     order = np.argsort(-np.asarray(scores, dtype=np.float32), kind="stable")
     keep: list[int] = []

@@ -88,23 +88,6 @@ def cmd_synth(args) -> int:
     return 0
 
 
-def cmd_demo_synth(args) -> int:
-    """The embedded default until the pipeline exists: generate a clip and draw its ground truth."""
-    from tlr.datasets import read_dataset
-    from tlr.datasets.stats import compute_stats
-    from tlr.synth.generator import SynthConfig, write_synth
-
-    out = Path(args.out)
-    write_synth(SynthConfig(frames=args.frames, seed=args.seed), out, video=True, progress=_Progress("rendering"))
-    samples = read_dataset(out / "labels.csv")
-    ns = argparse.Namespace(path=str(out / "labels.csv"), format=None, images=None, split=None,
-                            only_boxes=False, limit=0, out=str(out / "shown"))
-    cmd_data_show(ns)
-    print(compute_stats(samples).table())
-    print(f"demo written to {out} (video.mp4, frames/, labels.csv, shown/)")
-    return 0
-
-
 def cmd_train(args) -> int:
     from tlr.config import load_config
     from tlr.detector.config import DetectorExperiment
@@ -226,6 +209,118 @@ def cmd_eval_tracking(args) -> int:
     return 0
 
 
+def _pipeline_config(args):
+    import dataclasses
+
+    from tlr.config import load_config
+    from tlr.pipeline.config import PipelineConfig
+
+    cfg = load_config(args.config, PipelineConfig) if getattr(args, "config", None) else PipelineConfig()
+    d = cfg.detector
+    if getattr(args, "model", None):
+        d = dataclasses.replace(d, model=args.model)
+    if getattr(args, "backend", None):
+        d = dataclasses.replace(d, backend=args.backend)
+    if getattr(args, "threads", None):
+        d = dataclasses.replace(d, threads=args.threads)
+    return dataclasses.replace(cfg, detector=d)
+
+
+def _print_run(r: dict) -> None:
+    ms = r["thread_ms_per_item"]
+    print(f"{r['frames_processed']} frames processed ({r['mode']}, {r['frames_dropped']} dropped) in {r['wall_s']:.1f} s: "
+          f"{r['fps']:.1f} FPS; {r['tracks']} tracks, {r['flashing_tracks']} flashing")
+    print(f"time per item: reading {ms['reading']:.1f} ms, detection {ms['detection']:.1f} ms "
+          f"({r['detections_run']} runs, {r['detector_backend']}), tracking {ms['tracking']:.1f} ms")
+    if r["light_frames_by_state"]:
+        print("light-frames by state: " + ", ".join(f"{k} {v}" for k, v in sorted(r["light_frames_by_state"].items())))
+    if r.get("truncated"):
+        print("warning: the video ended before its declared frame count (truncated or corrupt); outputs cover what decoded")
+
+
+def cmd_run(args) -> int:
+    from tlr.pipeline.run import run_pipeline
+
+    cfg = _pipeline_config(args)
+    r = run_pipeline(args.input, args.out, cfg, live=args.live, video=not args.no_video,
+                     source_fps=args.source_fps, progress=_Progress("frames"))
+    _print_run(r)
+    print("wrote " + ", ".join(r["files"]))
+    return 0
+
+
+def cmd_demo(args) -> int:
+    """The embedded default: a synthetic clip with the generator, the pipeline on it, outputs."""
+    from tlr.pipeline.config import PipelineConfig
+    from tlr.pipeline.run import run_pipeline
+    from tlr.synth.generator import SynthConfig, write_synth
+
+    out = Path(args.out)
+    write_synth(SynthConfig(frames=args.frames, seed=args.seed, flashing_prob=0.3), out / "input", video=True,
+                progress=_Progress("rendering"))
+    r = run_pipeline(str(out / "input" / "video.mp4"), out, PipelineConfig(), progress=_Progress("frames"))
+    _print_run(r)
+    print(f"demo written to {out}: annotated.mp4, lights.jsonl, tracks.mot.txt, summary.json (input clip in {out / 'input'})")
+    return 0
+
+
+def cmd_eval_pipeline(args) -> int:
+    from tlr.datasets import read_dataset
+    from tlr.eval.pipeline import evaluate_pipeline, save_thread_plot, t_test
+    from tlr.io.files import write_text
+    from tlr.pipeline.run import make_detector
+
+    cfg = _pipeline_config(args)
+    det = make_detector(cfg)
+    labels = [args.labels] + list(args.more_labels or [])
+    if args.frames and len(labels) > 1:
+        raise TlrError("--frames names one folder; with several label files each uses its images' folder")
+
+    def one(path: str, detector_only: bool) -> dict:
+        samples = read_dataset(path)
+        if not samples:
+            raise TlrError(f"{path}: no labelled frames")
+        frames = Path(args.frames) if args.frames else samples[0].image.parent
+        r = evaluate_pipeline(samples, frames, cfg, det, live=args.live, detector_only=detector_only,
+                              source_fps=args.source_fps)
+        r["labels"] = path
+        return r
+
+    def show(name: str, r: dict) -> None:
+        print(f"{name:>14}: frames {r['frames']} ({r['scored_frames']} scored)  time {r['processing_time_s']:.1f} s  "
+              f"FPS {r['fps']:.1f}  P {r['precision']:.3f}  R {r['recall']:.3f}  F1 {r['f1']:.3f}  "
+              f"state acc {r['state_accuracy']:.3f}")
+
+    if args.compare:
+        runs = {"pipeline": [one(p, False) for p in labels], "detector-only": [one(p, True) for p in labels]}
+        for name, rs in runs.items():
+            for r in rs:
+                show(name, r)
+        base = runs["detector-only"]
+        tests = {}
+        for key in ("fps", "precision", "recall"):
+            mu0 = sum(r[key] for r in base) / len(base)
+            tests[key] = t_test([r[key] for r in runs["pipeline"]], mu0)
+            t = tests[key]
+            print(f"t-test {key}: pipeline mean {t['mean']:.3f} vs detector-only {mu0:.3f}: T = {t['T']:.3f}, "
+                  f"t_0.95({t['n'] - 1}) = {t['critical']:.3f} -> {'reject' if t['reject_h0'] else 'keep'} H0")
+        result = {"runs": runs, "t_tests": tests}
+        plot_runs = {"pipeline": runs["pipeline"][0], "detector-only": base[0]}
+    else:
+        r = one(args.labels, args.detector_only)
+        show("detector-only" if args.detector_only else "pipeline", r)
+        conf = r["state_confusion"]
+        print("state confusion (rows true, columns predicted " + "/".join(conf["cols_predicted"]) + "):")
+        for name, row in zip(conf["rows_true"], conf["counts"]):
+            print(f"  {name:<7} " + " ".join(f"{v:6d}" for v in row))
+        result = r
+        plot_runs = {r["mode"]: r}
+    if args.json:
+        write_text(args.json, json.dumps(result, indent=2))
+        save_thread_plot(plot_runs, Path(args.json).with_name(Path(args.json).stem + "_threads.png"))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from tlr import __version__
     from tlr.datasets import READ_FORMATS, WRITE_FORMATS
@@ -324,11 +419,37 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--json", help="write metrics here, and success/precision plots beside it")
     q.set_defaults(func=cmd_eval_tracking)
 
-    q = sub.add_parser("demo", help="the embedded default: a synthetic clip, processed, into a folder")
+    def pipeline_args(q):
+        q.add_argument("--config", help="pipeline YAML (see configs/pipeline.yaml)")
+        q.add_argument("--live", action="store_true", help="live mode: drop frames, always work on the newest")
+        q.add_argument("--source-fps", type=float, help="live mode: offer frames at this rate (default: the "
+                       "source's; 0: as fast as they decode)")
+        q.add_argument("--model", help="ONNX model (default: the shipped one)")
+        q.add_argument("--backend", choices=["auto", "openvino", "openvino-fp32", "onnxruntime"])
+        q.add_argument("--threads", type=int, help="detector inference threads (default 1)")
+
+    q = sub.add_parser("run", help="recognise traffic lights in a video, folder of frames, camera or stream")
+    q.add_argument("input", help="video file, folder of frames, camera index (0) or stream URL")
+    q.add_argument("--out", required=True, help="output folder")
+    q.add_argument("--no-video", action="store_true", help="skip the annotated video")
+    pipeline_args(q)
+    q.set_defaults(func=cmd_run)
+
+    q = ev.add_parser("pipeline", help="whole-system precision/recall/FPS/state accuracy (paper Table 6)")
+    q.add_argument("--labels", required=True, help="label file listing the frames to score")
+    q.add_argument("--more-labels", nargs="*", help="further sequences (for --compare)")
+    q.add_argument("--frames", help="folder of all frames in name order (default: the labelled images' folder)")
+    q.add_argument("--detector-only", action="store_true", help="the baseline: detect every frame, no tracking")
+    q.add_argument("--compare", action="store_true", help="pipeline vs detector-only on every sequence, with t-tests")
+    q.add_argument("--json", help="write metrics here (and a per-thread timing plot beside it)")
+    pipeline_args(q)
+    q.set_defaults(func=cmd_eval_pipeline)
+
+    q = sub.add_parser("demo", help="the embedded default: a synthetic clip through the whole pipeline")
     q.add_argument("--out", default="tlr_demo", help="output folder (default ./tlr_demo)")
     q.add_argument("--frames", type=int, default=150)
     q.add_argument("--seed", type=int, default=0)
-    q.set_defaults(func=cmd_demo_synth)
+    q.set_defaults(func=cmd_demo)
     return p
 
 

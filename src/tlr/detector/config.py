@@ -48,6 +48,8 @@ class DataConfig:
     labels: tuple[str, ...] = ()
     split: str | None = "train"
     synth_stills: int = 0              # synthetic stills with drawn heads
+    synth_width: int = 1280            # size of the generated stills
+    synth_height: int = 720
     synth_paste: int = 0               # stills with real crops pasted on real backgrounds
     paste_crops: str | None = None
     paste_backgrounds: str | None = None

@@ -16,6 +16,7 @@ from tlr.boxes import nms
 from tlr.types import Detections
 
 MAX_LOG_SIZE = 6.0  # exp(6) * stride: cap on decoded box size
+PRE_NMS_TOP_K = 1000  # candidates kept (by score) before NMS
 
 
 @dataclass(frozen=True)
@@ -89,6 +90,9 @@ def postprocess(outputs: list[np.ndarray], strides: tuple[int, ...], letterbox: 
     """Decode, class-agnostic NMS (one light, one box), map to frame pixels -> ``Detections``
     with ``state`` = most likely class and ``data["class_probs"]``."""
     boxes, scores, probs = decode(outputs, strides, score_threshold)
+    if len(boxes) > PRE_NMS_TOP_K:
+        top = np.argpartition(-scores, PRE_NMS_TOP_K)[:PRE_NMS_TOP_K]
+        boxes, scores, probs = boxes[top], scores[top], probs[top]
     if len(boxes) == 0:
         return Detections(np.zeros((0, 4), np.float32), data={"class_probs": np.zeros((0, probs.shape[1]), np.float32)})
     keep = nms(boxes, scores, nms_iou)[:max_detections]

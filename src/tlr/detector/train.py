@@ -43,11 +43,13 @@ def prepare_samples(exp: DetectorExperiment, out: Path, rank: int = 0):
         samples += filter_split(read_dataset(path), d.split)
     jobs = []
     if d.synth_stills:
-        jobs.append(("synth", SynthConfig(frames=d.synth_stills, seed=exp.train.seed + 101, mode="stills"), None, None))
+        jobs.append(("synth", SynthConfig(width=d.synth_width, height=d.synth_height, frames=d.synth_stills,
+                                             seed=exp.train.seed + 101, mode="stills"), None, None))
     if d.synth_paste:
         if not (d.paste_crops and d.paste_backgrounds):
             raise TlrError("data.synth_paste needs data.paste_crops and data.paste_backgrounds")
-        jobs.append(("synth_paste", SynthConfig(frames=d.synth_paste, seed=exp.train.seed + 202, mode="stills"),
+        jobs.append(("synth_paste", SynthConfig(width=d.synth_width, height=d.synth_height, frames=d.synth_paste,
+                                                   seed=exp.train.seed + 202, mode="stills"),
                      d.paste_backgrounds, d.paste_crops))
     for name, cfg, bgs, crops in jobs:
         folder = out / name
@@ -189,6 +191,7 @@ def train(exp: DetectorExperiment, *, resume: bool = False, max_steps: int | Non
                 logf.flush()
         # -- 5. end of epoch: validate the EMA weights, checkpoint
         if rank == 0:
+            save_checkpoint(last, model, ema, optimizer, step, exp, metrics)  # before validation, which can be slow
             epoch_done = step // tc.steps_per_epoch
             if val_samples and (epoch_done % tc.val_every == 0 or step >= total_steps):
                 from tlr.eval.detection import evaluate_detector

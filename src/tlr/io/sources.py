@@ -1,0 +1,123 @@
+"""Frame sources: a video file, a folder of frames (sorted by name), a camera index, a stream URL.
+
+``open_source(spec)`` picks the kind; iterating a source yields ``(index, timestamp_s, frame)``
+with BGR uint8 frames. Defined behaviour on bad input:
+
+* a missing path, a folder without images, a video or camera that cannot be opened, or a video
+  with no decodable frame: ``TlrError`` before anything is processed;
+* an unreadable image in a folder, or a frame whose size differs from the first: ``TlrError``
+  when it is reached (the run fails and writes no outputs);
+* grey-scale frames are converted to BGR;
+* a video that ends before the frame count its container declares is reported through
+  ``source.truncated`` (what was decoded is processed).
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Iterator
+
+import cv2
+import numpy as np
+
+from tlr.errors import TlrError
+from tlr.io.files import IMAGE_SUFFIXES, list_images, read_image
+
+log = logging.getLogger(__name__)
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov", ".m4v", ".webm", ".mpg", ".mpeg", ".ts")
+
+
+def _as_bgr(frame: np.ndarray) -> np.ndarray:
+    if frame.ndim == 2:
+        return cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR)
+    if frame.shape[2] == 4:
+        return cv2.cvtColor(frame, cv2.COLOR_BGRA2BGR)
+    return frame
+
+
+class FrameSource:
+    fps: float = 30.0
+    frame_count: int | None = None
+    truncated: bool = False
+    name: str = ""
+
+    def __iter__(self) -> Iterator[tuple[int, float, np.ndarray]]:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+
+class FolderSource(FrameSource):
+    def __init__(self, folder: Path, fps: float = 30.0):
+        self.paths = list_images(folder)
+        if not self.paths:
+            raise TlrError(f"no images ({', '.join(IMAGE_SUFFIXES)}) in folder {folder}")
+        self.fps, self.frame_count, self.name = fps, len(self.paths), str(folder)
+        self.size = None
+
+    def __iter__(self):
+        for i, p in enumerate(self.paths):
+            frame = _as_bgr(read_image(p))
+            if self.size is None:
+                self.size = frame.shape[:2]
+            elif frame.shape[:2] != self.size:
+                raise TlrError(f"{p}: frame size {frame.shape[1]}x{frame.shape[0]} differs from the first frame's "
+                               f"{self.size[1]}x{self.size[0]}")
+            yield i, i / self.fps, frame
+
+
+class VideoSource(FrameSource):
+    """A video file, a camera index or a stream URL, through OpenCV."""
+
+    def __init__(self, spec: str | int, is_file: bool):
+        self.name = str(spec)
+        self.cap = cv2.VideoCapture(spec)
+        if not self.cap.isOpened():
+            what = "video file" if is_file else ("camera" if isinstance(spec, int) else "stream")
+            raise TlrError(f"cannot open {what} {spec}" + (" (not a video OpenCV can decode?)" if is_file else ""))
+        fps = self.cap.get(cv2.CAP_PROP_FPS)
+        self.fps = fps if fps and 1 <= fps <= 1000 else 30.0
+        n = int(self.cap.get(cv2.CAP_PROP_FRAME_COUNT)) if is_file else 0
+        self.frame_count = n if n > 0 else None
+        ok, first = self.cap.read()
+        if not ok or first is None:
+            self.cap.release()
+            raise TlrError(f"{spec}: no decodable frame (empty or corrupt {'video' if is_file else 'stream'})")
+        self._first = _as_bgr(first)
+        self.is_file = is_file
+
+    def __iter__(self):
+        frame, i = self._first, 0
+        size = frame.shape[:2]
+        while frame is not None:
+            if frame.shape[:2] != size:
+                raise TlrError(f"{self.name}: frame {i} is {frame.shape[1]}x{frame.shape[0]}, "
+                               f"the stream started at {size[1]}x{size[0]}")
+            yield i, i / self.fps, frame
+            ok, nxt = self.cap.read()
+            frame = _as_bgr(nxt) if ok and nxt is not None else None
+            i += 1
+        if self.frame_count and i < self.frame_count - 1:
+            self.truncated = True
+            log.warning("%s ended after %d of %d frames (truncated or corrupt)", self.name, i, self.frame_count)
+
+    def close(self) -> None:
+        self.cap.release()
+
+
+def open_source(spec: str, fps: float = 30.0) -> FrameSource:
+    """A camera index (``"0"``), a URL (``rtsp://...``, ``http://...``), a folder or a video file."""
+    if spec.isdigit():
+        return VideoSource(int(spec), is_file=False)
+    if "://" in spec:
+        return VideoSource(spec, is_file=False)
+    path = Path(spec)
+    if not path.exists():
+        raise TlrError(f"input not found: {path}")
+    if path.is_dir():
+        return FolderSource(path, fps)
+    if path.stat().st_size == 0:
+        raise TlrError(f"{path}: empty file")
+    return VideoSource(str(path), is_file=True)

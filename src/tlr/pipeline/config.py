@@ -1,0 +1,34 @@
+"""The pipeline's configuration: one YAML file maps onto these dataclasses (``tlr run --config``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from tlr.recognition.buffer import BufferConfig
+from tlr.recognition.colour import ColourConfig
+from tlr.recognition.mser import MserConfig
+from tlr.recognition.state import StateConfig
+from tlr.tracking.icft import ICFTConfig
+
+
+@dataclass(frozen=True)
+class DetectorRunConfig:
+    model: str | None = None          # ONNX file; None = the shipped model
+    backend: str = "auto"
+    threads: int = 1                  # inference threads (the tracker keeps the other core)
+    score_threshold: float | None = None   # None = the model's operating point
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    detector: DetectorRunConfig = field(default_factory=DetectorRunConfig)
+    tracking: ICFTConfig = field(default_factory=lambda: ICFTConfig(n_particles=60))
+    buffer: BufferConfig = field(default_factory=BufferConfig)
+    mser: MserConfig = field(default_factory=MserConfig)
+    colour: ColourConfig = field(default_factory=ColourConfig)
+    state: StateConfig = field(default_factory=StateConfig)
+    detect_every: int = 3             # every-frame mode: detect on every n-th frame, track all
+    min_track_confidence: float = 0.5 # a target whose filter confidence drops below is "not seen" this frame
+    queue_size: int = 8               # bounded queues between threads
+    timeout_s: float = 10.0           # a thread waiting this long for its input fails the run
+    seed: int = 0

@@ -1,0 +1,135 @@
+"""Outputs of a run: JSON Lines (one object per processed frame), a MOT-challenge track file, an
+annotated video and a summary. Every file is written under a temporary name and renamed into
+place only when the run succeeds (``Outputs.commit``); a failed run leaves none of them.
+
+JSON Lines schema, one object per processed frame::
+
+    {"frame": 12, "timestamp": 0.4,
+     "lights": [{"id": 3, "box": [x1, y1, x2, y2], "state": "red", "flashing": false,
+                 "confidence": 0.91, "age": 40,
+                 "elements": [{"color": 1, "shape": 1, "status": 2, "confidence": 0.91}]}]}
+
+``elements`` are the light's lamps as ROS 2 ``autoware_perception_msgs/msg/TrafficLightElement``
+(``color`` UNKNOWN 0, RED 1, AMBER 2, GREEN 3; ``shape`` CIRCLE 1; ``status`` UNKNOWN 0,
+SOLID_OFF 1, SOLID_ON 2, FLASHING 3; ``confidence``): red+yellow gives two elements, an off light
+one SOLID_OFF element, an unknown light one UNKNOWN element.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from tlr.errors import TlrError
+from tlr.types import STATE_BGR, Detections, LightState
+
+ROS_COLOUR = {LightState.RED: 1, LightState.YELLOW: 2, LightState.GREEN: 3}
+CIRCLE, SOLID_OFF, SOLID_ON, FLASHING = 1, 1, 2, 3
+
+
+def ros_elements(state: LightState, flashing: bool, confidence: float) -> list[dict]:
+    status = FLASHING if flashing else SOLID_ON
+    if state is LightState.RED_YELLOW:
+        return [{"color": 1, "shape": CIRCLE, "status": status, "confidence": confidence},
+                {"color": 2, "shape": CIRCLE, "status": status, "confidence": confidence}]
+    if state in ROS_COLOUR:
+        return [{"color": ROS_COLOUR[state], "shape": CIRCLE, "status": status, "confidence": confidence}]
+    if state is LightState.OFF:
+        return [{"color": 0, "shape": CIRCLE, "status": SOLID_OFF, "confidence": confidence}]
+    return [{"color": 0, "shape": 0, "status": 0, "confidence": confidence}]
+
+
+def frame_record(index: int, t: float, lights: Detections) -> dict:
+    out = []
+    ages = lights.data.get("age", np.zeros(len(lights), np.int64))
+    for box, st, fl, conf, tid, age in zip(lights.xyxy, lights.state, lights.flashing, lights.score, lights.track_id, ages):
+        state = LightState(int(st))
+        c = round(float(conf), 4)
+        out.append({"id": int(tid), "box": [round(float(v), 1) for v in box], "state": state.label,
+                    "flashing": bool(fl), "confidence": c, "age": int(age), "elements": ros_elements(state, bool(fl), c)})
+    return {"frame": index, "timestamp": round(t, 4), "lights": out}
+
+
+def annotate(frame: np.ndarray, lights: Detections, fps: float | None = None) -> np.ndarray:
+    img = frame.copy()
+    for box, st, fl, conf, tid in zip(lights.xyxy, lights.state, lights.flashing, lights.score, lights.track_id):
+        state = LightState(int(st))
+        colour = STATE_BGR[state]
+        x1, y1, x2, y2 = (int(round(v)) for v in box)
+        cv2.rectangle(img, (x1 - 2, y1 - 2), (x2 + 2, y2 + 2), (0, 0, 0), 4)
+        cv2.rectangle(img, (x1 - 2, y1 - 2), (x2 + 2, y2 + 2), colour, 2)
+        text = f"#{int(tid)} {state.label}{' flashing' if fl else ''} {float(conf):.2f}"
+        org = (x1, max(14, y1 - 7))
+        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
+        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.5, colour, 1, cv2.LINE_AA)
+    if fps is not None:
+        cv2.putText(img, f"{fps:.1f} FPS", (10, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (0, 0, 0), 4, cv2.LINE_AA)
+        cv2.putText(img, f"{fps:.1f} FPS", (10, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (255, 255, 255), 2, cv2.LINE_AA)
+    return img
+
+
+class Outputs:
+    """Writers for one run into ``folder``: ``lights.jsonl``, ``tracks.mot.txt``, ``annotated.mp4``
+    (optional) and ``summary.json``."""
+
+    def __init__(self, folder: str | Path, *, video: bool, fps: float):
+        self.folder = Path(folder)
+        if self.folder.exists() and not self.folder.is_dir():
+            raise TlrError(f"output {self.folder} exists and is not a folder")
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.tmpdir = Path(tempfile.mkdtemp(prefix=".tlr-run-", dir=self.folder))
+        self.jsonl = open(self.tmpdir / "lights.jsonl", "w", encoding="utf-8")
+        self.mot = open(self.tmpdir / "tracks.mot.txt", "w", encoding="utf-8")
+        self.video_fps, self.want_video = fps, video
+        self.writer = None
+        self.frames = 0
+        self._t_start = None
+
+    def write(self, index: int, t: float, lights: Detections, frame: np.ndarray | None, fps_now: float | None) -> None:
+        self.jsonl.write(json.dumps(frame_record(index, t, lights)) + "\n")
+        for box, tid, conf in zip(lights.xyxy, lights.track_id, lights.score):
+            x1, y1, x2, y2 = (float(v) for v in box)
+            # MOT: frame (1-based), id, left, top, width, height, confidence, x, y, z
+            self.mot.write(f"{index + 1},{int(tid)},{x1:.1f},{y1:.1f},{x2 - x1:.1f},{y2 - y1:.1f},{float(conf):.3f},-1,-1,-1\n")
+        if self.want_video and frame is not None:
+            if self.writer is None:
+                h, w = frame.shape[:2]
+                self.writer = cv2.VideoWriter(str(self.tmpdir / "annotated.mp4"), cv2.VideoWriter_fourcc(*"mp4v"),
+                                              self.video_fps, (w, h))
+                if not self.writer.isOpened():
+                    raise TlrError("cannot open an mp4 writer for the annotated video")
+            self.writer.write(annotate(frame, lights, fps_now))
+        self.frames += 1
+
+    def _close(self) -> None:
+        for f in (self.jsonl, self.mot):
+            if not f.closed:
+                f.close()
+        if self.writer is not None:
+            self.writer.release()
+            self.writer = None
+
+    def commit(self, summary: dict) -> list[Path]:
+        """Close, write the summary, move every file into the folder."""
+        self._close()
+        (self.tmpdir / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+        moved = []
+        for name in ("lights.jsonl", "tracks.mot.txt", "annotated.mp4", "summary.json"):
+            src = self.tmpdir / name
+            if src.exists():
+                os.replace(src, self.folder / name)
+                moved.append(self.folder / name)
+        self.discard()
+        return moved
+
+    def discard(self) -> None:
+        self._close()
+        if self.tmpdir.exists():
+            for p in self.tmpdir.iterdir():
+                p.unlink()
+            self.tmpdir.rmdir()

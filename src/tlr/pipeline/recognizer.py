@@ -1,0 +1,124 @@
+"""The per-frame logic, owned by the tracking thread: propagate targets, reconcile stamped
+detections through the inter-frame buffer, correct and add targets, tell colour and state.
+
+    rec = Recognizer(config)
+    rec.track(i, frame)                       # 1. every target into frame i
+    rec.apply_detection(k, dets, i, frame)    # 2. detections computed on frame k <= i
+    lights = rec.output(i, t, frame)          # 3. Detections with ids, states, confidences
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import numpy as np
+
+from tlr.boxes import xyxy_to_cxcywh
+from tlr.errors import TlrError
+from tlr.pipeline.config import PipelineConfig
+from tlr.recognition.buffer import InterFrameBuffer
+from tlr.recognition.colour import light_colour
+from tlr.recognition.mser import mser_correct
+from tlr.recognition.state import LightStateFilter
+from tlr.tracking.tracker import MultiTracker
+from tlr.types import Detections, LightState
+
+HISTORY_FRAMES = 120
+
+
+class Recognizer:
+    def __init__(self, config: PipelineConfig):
+        self.cfg = config
+        self.tracker = MultiTracker(config=config.tracking, seed=config.seed)
+        self.buffer = InterFrameBuffer(config.buffer)
+        self.filters: dict[int, LightStateFilter] = {}
+        self.det_probs: dict[int, np.ndarray] = {}
+        self.first_frame: dict[int, int] = {}
+        self.history: OrderedDict[int, dict[int, np.ndarray]] = OrderedDict()   # frame -> {id: box}
+        self.current: Detections = Detections.empty()
+        self.frame_index = -1
+
+    def track(self, index: int, frame: np.ndarray) -> None:
+        """Step 1: propagate every target into frame ``index``."""
+        self.current = self.tracker.update(frame)
+        self.frame_index = index
+        self._remember(index)
+
+    def _remember(self, index: int) -> None:
+        self.history[index] = {int(t): b.copy() for t, b in zip(self.current.track_id, self.current.xyxy)}
+        while len(self.history) > HISTORY_FRAMES:
+            self.history.popitem(last=False)
+
+    def apply_detection(self, det_index: int, dets: Detections, index: int, frame: np.ndarray) -> None:
+        """Step 2: a detection computed on frame ``det_index`` reaches frame ``index``. Targets are
+        compared where they were on ``det_index``; corrections are moved by each target's motion
+        since then."""
+        if det_index > index:
+            raise TlrError(f"detection of frame {det_index} applied at earlier frame {index}")
+        then = self.history.get(det_index, self.history.get(index, {}))
+        now = self.history.get(index, {})
+        decision = self.buffer.step(dets.xyxy, dets.score, then)
+        probs = dets.data.get("class_probs")
+        for tid, di in decision.corrections:
+            box = dets.xyxy[di].copy()
+            if tid in now and tid in then:
+                shift = xyxy_to_cxcywh(now[tid][None])[0, :2] - xyxy_to_cxcywh(then[tid][None])[0, :2]
+                box += np.array([shift[0], shift[1], shift[0], shift[1]], np.float32)
+            if box[2] - box[0] >= 1 and box[3] - box[1] >= 1:
+                self.tracker.correct(tid, frame, self._clip(box, frame))
+            if probs is not None:
+                self.det_probs[tid] = probs[di]
+        for tid in decision.gone:
+            self.tracker.remove(tid)
+            for d in (self.filters, self.det_probs, self.first_frame):
+                d.pop(tid, None)
+        for di in decision.new:
+            box = dets.xyxy[di]
+            if self.cfg.mser.enabled:
+                box = mser_correct(frame, box, self.cfg.mser)
+            box = self._clip(box, frame)
+            if max(box[2] - box[0], box[3] - box[1]) < self.cfg.tracking.min_box_px or box[2] <= box[0] or box[3] <= box[1]:
+                continue
+            tid = self.tracker.add(frame, box)
+            self.filters[tid] = LightStateFilter(self.cfg.state)
+            self.first_frame[tid] = index
+            if probs is not None:
+                self.det_probs[tid] = probs[di]
+        self.current = self.tracker.boxes()
+        self._remember(index)
+
+    @staticmethod
+    def _clip(box: np.ndarray, frame: np.ndarray) -> np.ndarray:
+        H, W = frame.shape[:2]
+        b = np.asarray(box, np.float32).copy()
+        b[[0, 2]] = b[[0, 2]].clip(0, W)
+        b[[1, 3]] = b[[1, 3]].clip(0, H)
+        return b
+
+    def output(self, index: int, t: float, frame: np.ndarray) -> Detections:
+        """Step 3: colour and temporal state of every target on frame ``index``."""
+        cur = self.tracker.boxes()
+        if len(cur) == 0:
+            return Detections(np.zeros((0, 4), np.float32), data={"age": np.zeros(0, np.int64)})
+        states, flashing, conf, ages = [], [], [], []
+        for tid, box, tconf in zip(cur.track_id, cur.xyxy, cur.score):
+            tid = int(tid)
+            seen = tconf >= self.cfg.min_track_confidence
+            probs = light_colour(frame, box, self.det_probs.get(tid), self.cfg.colour) if seen else None
+            st, fl, c = self.filters[tid].update(t, probs, float(tconf))
+            states.append(int(st)); flashing.append(fl); conf.append(c)
+            ages.append(index - self.first_frame.get(tid, index))
+        return Detections(cur.xyxy, score=np.asarray(conf, np.float32), state=np.asarray(states, np.int8),
+                          track_id=cur.track_id, flashing=np.asarray(flashing, bool),
+                          data={"age": np.asarray(ages, np.int64)})
+
+
+def detector_only_output(dets: Detections, frame: np.ndarray, config: PipelineConfig) -> Detections:
+    """The baseline: detections of this frame with colour from the same cues, no tracking."""
+    states = []
+    probs = dets.data.get("class_probs")
+    for i, box in enumerate(dets.xyxy):
+        p = light_colour(frame, box, None if probs is None else probs[i], config.colour)
+        states.append(int((LightState.RED, LightState.YELLOW, LightState.GREEN, LightState.OFF)[int(np.argmax(p))]))
+    return Detections(dets.xyxy, score=dets.score, state=np.asarray(states, np.int8),
+                      data={"age": np.zeros(len(dets), np.int64)})

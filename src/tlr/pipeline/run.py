@@ -1,0 +1,62 @@
+"""``run_pipeline``: a source in, outputs and a summary out; what ``tlr run`` and ``tlr demo`` call."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Callable
+
+from tlr.io.sources import open_source
+from tlr.pipeline.config import PipelineConfig
+from tlr.pipeline.outputs import Outputs
+from tlr.pipeline.runner import FrameResult, Pipeline
+from tlr.types import LightState
+
+log = logging.getLogger(__name__)
+
+
+def make_detector(cfg: PipelineConfig):
+    from tlr.detector.runtime import DetectorRuntime
+
+    d = cfg.detector
+    return DetectorRuntime(d.model, backend=d.backend, threads=d.threads, score_threshold=d.score_threshold)
+
+
+def run_pipeline(input_spec: str, out: str | Path, config: PipelineConfig = PipelineConfig(), *, live: bool = False,
+                 video: bool = True, detector=None, source_fps: float | None = None,
+                 progress: Callable[[int, int | None], None] | None = None) -> dict:
+    """Run on ``input_spec`` (video file, folder, camera index, URL) and write the outputs to
+    ``out``. Returns the summary (also written as ``summary.json``)."""
+    source = open_source(input_spec)
+    det = detector or make_detector(config)
+    outputs = Outputs(out, video=video, fps=source.fps)
+    states: Counter = Counter()
+    ids: set[int] = set()
+    flashing_ids: set[int] = set()
+    t0 = time.perf_counter()
+
+    def on_result(r: FrameResult) -> None:
+        elapsed = time.perf_counter() - t0
+        fps_now = (outputs.frames + 1) / elapsed if elapsed > 0 else None
+        outputs.write(r.index, r.t, r.lights, r.frame, fps_now)
+        for tid, st, fl in zip(r.lights.track_id, r.lights.state, r.lights.flashing):
+            ids.add(int(tid))
+            states[LightState(int(st)).label] += 1
+            if fl:
+                flashing_ids.add(int(tid))
+        if progress:
+            progress(outputs.frames, source.frame_count)
+
+    pipe = Pipeline(config, det, live=live, keep_frames=video, source_fps=source_fps)
+    try:
+        summary = pipe.run(source, on_result)
+    except BaseException:
+        outputs.discard()
+        raise
+    result = {"input": input_spec, **summary.as_dict(), "source_fps": source.fps,
+              "detector_backend": getattr(det, "backend", None), "tracks": len(ids),
+              "flashing_tracks": len(flashing_ids), "light_frames_by_state": dict(states)}
+    result["files"] = [str(p) for p in outputs.commit(result)]
+    return result

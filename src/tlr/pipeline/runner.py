@@ -1,0 +1,339 @@
+"""The three threads of the paper's mechanism (method.md section 1) and their wiring.
+
+* **reading** reads the source; in *live* mode it offers only the newest frame (older ones are
+  dropped, as in a car), paced at ``source_fps``; in *every-frame* mode it feeds bounded queues.
+* **detection** runs the CNN: live, always on the newest frame; every-frame, on every
+  ``detect_every``-th frame, running ahead of the tracker. Results are stamped with their frame.
+* **tracking** owns the ``Recognizer``: propagates every target on each frame it takes, applies
+  each detection (reconciled with the targets' state on the detection's frame), and emits the
+  lights of the frame.
+
+The caller's thread collects results in frame order. Every blocking call has a timeout; a stop
+event ends all threads; the first exception in any thread stops the pipeline and is re-raised
+to the caller; Ctrl-C stops it within a second.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from tlr.errors import TlrError
+from tlr.io.sources import FrameSource
+from tlr.pipeline.config import PipelineConfig
+from tlr.pipeline.recognizer import Recognizer, detector_only_output
+from tlr.types import Detections
+
+log = logging.getLogger(__name__)
+END = object()
+POLL_S = 0.05
+
+
+@dataclass
+class FrameResult:
+    index: int
+    t: float
+    lights: Detections
+    frame: np.ndarray | None = None
+
+
+@dataclass
+class ThreadTime:
+    busy_s: float = 0.0
+    count: int = 0
+
+    def add(self, seconds: float) -> None:
+        self.busy_s += seconds
+        self.count += 1
+
+    def per_item_ms(self) -> float:
+        return 1000 * self.busy_s / max(1, self.count)
+
+
+@dataclass
+class RunSummary:
+    mode: str
+    frames_read: int = 0
+    frames_processed: int = 0
+    detections: int = 0
+    wall_s: float = 0.0
+    truncated: bool = False
+    times: dict[str, ThreadTime] = field(default_factory=lambda: {k: ThreadTime() for k in ("reading", "detection", "tracking")})
+
+    @property
+    def fps(self) -> float:
+        return self.frames_processed / max(self.wall_s, 1e-9)
+
+    def as_dict(self) -> dict:
+        return {"mode": self.mode, "frames_read": self.frames_read, "frames_processed": self.frames_processed,
+                "frames_dropped": self.frames_read - self.frames_processed, "detections_run": self.detections,
+                "wall_s": round(self.wall_s, 3), "fps": round(self.fps, 2), "truncated": self.truncated,
+                "thread_ms_per_item": {k: round(v.per_item_ms(), 3) for k, v in self.times.items()},
+                "thread_items": {k: v.count for k, v in self.times.items()},
+                "thread_busy_s": {k: round(v.busy_s, 3) for k, v in self.times.items()}}
+
+
+class _Slot:
+    """The newest frame, for live mode: writers overwrite, readers wait for a newer index."""
+
+    def __init__(self):
+        self.cond = threading.Condition()
+        self.item = None
+        self.eof = False
+
+    def put(self, item) -> None:
+        with self.cond:
+            self.item = item
+            self.cond.notify_all()
+
+    def close(self) -> None:
+        with self.cond:
+            self.eof = True
+            self.cond.notify_all()
+
+    def newer_than(self, index: int, stop: threading.Event, timeout: float):
+        """The newest item with index > ``index``; None at end of stream or on stop."""
+        deadline = time.monotonic() + timeout
+        with self.cond:
+            while not stop.is_set():
+                if self.item is not None and self.item[0] > index:
+                    return self.item
+                if self.eof:
+                    return None
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TlrError(f"no new frame for {timeout:.0f} s (source stalled)")
+                self.cond.wait(min(POLL_S, left))
+        return None
+
+
+class Pipeline:
+    """``Pipeline(config, detector, live=False).run(source, on_result) -> RunSummary``.
+
+    ``detector(frame) -> Detections`` (boxes in frame pixels, ``data["class_probs"]``) is called
+    from the detection thread only. ``detector_only=True`` is the baseline: detect every frame,
+    no tracking."""
+
+    def __init__(self, config: PipelineConfig, detector: Callable[[np.ndarray], Detections], *, live: bool = False,
+                 detector_only: bool = False, keep_frames: bool = False, source_fps: float | None = None):
+        if config.detect_every < 1:
+            raise TlrError(f"detect_every must be >= 1, got {config.detect_every}")
+        self.cfg, self.detector, self.live = config, detector, live
+        self.detector_only, self.keep_frames, self.source_fps = detector_only, keep_frames, source_fps
+        self.stop = threading.Event()
+        self.errors: list[BaseException] = []
+
+    # -- helpers ---------------------------------------------------------------------------
+    def _put(self, q: queue.Queue, item) -> bool:
+        """Blocking put that gives up when the pipeline stops."""
+        while not self.stop.is_set():
+            try:
+                q.put(item, timeout=POLL_S)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def _get(self, q: queue.Queue, what: str):
+        deadline = time.monotonic() + self.cfg.timeout_s
+        while not self.stop.is_set():
+            try:
+                return q.get(timeout=POLL_S)
+            except queue.Empty:
+                if time.monotonic() > deadline:
+                    raise TlrError(f"{what}: nothing arrived for {self.cfg.timeout_s:.0f} s")
+        return END
+
+    def _guard(self, fn, name: str):
+        def run():
+            try:
+                fn()
+            except BaseException as e:  # re-raised in the caller's thread
+                log.debug("%s thread failed: %r", name, e)
+                self.errors.append(e)
+                self.stop.set()
+        return threading.Thread(target=run, name=f"tlr-{name}", daemon=True)
+
+    # -- the run -----------------------------------------------------------------------------
+    def run(self, source: FrameSource, on_result: Callable[[FrameResult], None]) -> RunSummary:
+        cfg = self.cfg
+        summary = RunSummary(mode="detector-only" if self.detector_only else ("live" if self.live else "every-frame"))
+        out_q: queue.Queue = queue.Queue(maxsize=cfg.queue_size * 4)
+        rec = Recognizer(cfg)
+        every = 1 if self.detector_only else cfg.detect_every
+        pace = (source.fps if self.source_fps is None else self.source_fps) if self.live else 0.0
+
+        if self.live:
+            slot = _Slot()
+            det_results: queue.Queue = queue.Queue()
+
+            def reading():
+                start = time.monotonic()
+                try:
+                    it = iter(source)
+                    while not self.stop.is_set():
+                        t0 = time.perf_counter()
+                        item = next(it, None)
+                        if item is None:
+                            break
+                        summary.times["reading"].add(time.perf_counter() - t0)
+                        summary.frames_read += 1
+                        slot.put(item)
+                        if pace > 0:  # offer frames at the source's rate, as a camera would
+                            wait = start + (item[0] + 1) / pace - time.monotonic()
+                            if wait > 0:
+                                self.stop.wait(wait)
+                finally:
+                    slot.close()
+
+            def detection():
+                last = -1
+                while not self.stop.is_set():
+                    item = slot.newer_than(last, self.stop, cfg.timeout_s)
+                    if item is None:
+                        return
+                    i, _, frame = item
+                    t0 = time.perf_counter()
+                    dets = self.detector(frame)
+                    summary.times["detection"].add(time.perf_counter() - t0)
+                    summary.detections += 1
+                    det_results.put((i, dets))
+                    last = i
+
+            def tracking():
+                last = -1
+                try:
+                    while not self.stop.is_set():
+                        item = slot.newer_than(last, self.stop, cfg.timeout_s)
+                        if item is None:
+                            return
+                        i, t, frame = item
+                        t0 = time.perf_counter()
+                        rec.track(i, frame)
+                        while True:  # every detection finished so far, in frame order
+                            try:
+                                k, dets = det_results.get_nowait()
+                            except queue.Empty:
+                                break
+                            if k <= i:
+                                rec.apply_detection(k, dets, i, frame)
+                        lights = rec.output(i, t, frame)
+                        summary.times["tracking"].add(time.perf_counter() - t0)
+                        if not self._put(out_q, FrameResult(i, t, lights, frame if self.keep_frames else None)):
+                            return
+                        last = i
+                finally:
+                    self._put(out_q, END)
+
+            threads = [self._guard(reading, "reading"), self._guard(detection, "detection"), self._guard(tracking, "tracking")]
+        else:
+            track_q: queue.Queue = queue.Queue(maxsize=cfg.queue_size)
+            det_q: queue.Queue = queue.Queue(maxsize=cfg.queue_size)
+            results: dict[int, Detections] = {}
+            results_cond = threading.Condition()
+
+            def reading():
+                try:
+                    it = iter(source)
+                    while not self.stop.is_set():
+                        t0 = time.perf_counter()
+                        item = next(it, None)
+                        if item is None:
+                            break
+                        summary.times["reading"].add(time.perf_counter() - t0)
+                        summary.frames_read += 1
+                        if item[0] % every == 0 and not self._put(det_q, item):
+                            return
+                        if not self._put(track_q, item):
+                            return
+                finally:
+                    self._put(det_q, END)
+                    self._put(track_q, END)
+
+            def detection():
+                while not self.stop.is_set():
+                    item = self._get(det_q, "detection thread")
+                    if item is END:
+                        return
+                    i, _, frame = item
+                    t0 = time.perf_counter()
+                    dets = self.detector(frame)
+                    summary.times["detection"].add(time.perf_counter() - t0)
+                    summary.detections += 1
+                    with results_cond:
+                        results[i] = dets
+                        results_cond.notify_all()
+
+            def wait_result(i: int) -> Detections | None:
+                deadline = time.monotonic() + cfg.timeout_s
+                with results_cond:
+                    while i not in results:
+                        if self.stop.is_set():
+                            return None
+                        if time.monotonic() > deadline:
+                            raise TlrError(f"detection of frame {i} did not arrive within {cfg.timeout_s:.0f} s")
+                        results_cond.wait(POLL_S)
+                    return results.pop(i)
+
+            def tracking():
+                try:
+                    while not self.stop.is_set():
+                        item = self._get(track_q, "tracking thread")
+                        if item is END:
+                            return
+                        i, t, frame = item
+                        dets = wait_result(i) if i % every == 0 else None
+                        if dets is None and i % every == 0:
+                            return  # stopped
+                        t0 = time.perf_counter()
+                        if self.detector_only:
+                            lights = detector_only_output(dets, frame, cfg)
+                        else:
+                            rec.track(i, frame)
+                            if dets is not None:
+                                rec.apply_detection(i, dets, i, frame)
+                            lights = rec.output(i, t, frame)
+                        summary.times["tracking"].add(time.perf_counter() - t0)
+                        if not self._put(out_q, FrameResult(i, t, lights, frame if self.keep_frames else None)):
+                            return
+                finally:
+                    self._put(out_q, END)
+
+            threads = [self._guard(reading, "reading"), self._guard(detection, "detection"), self._guard(tracking, "tracking")]
+
+        start = time.perf_counter()
+        for th in threads:
+            th.start()
+        try:
+            while True:
+                try:
+                    res = out_q.get(timeout=POLL_S)
+                except queue.Empty:
+                    if self.errors:
+                        break
+                    if not any(th.is_alive() for th in threads) and out_q.empty():
+                        break
+                    continue
+                if res is END:
+                    break
+                on_result(res)
+                summary.frames_processed += 1
+        except BaseException:
+            self.stop.set()
+            raise
+        finally:
+            self.stop.set()
+            for th in threads:
+                th.join(timeout=2.0)
+            source.close()
+            summary.wall_s = time.perf_counter() - start
+        if self.errors:
+            raise self.errors[0]
+        summary.truncated = bool(getattr(source, "truncated", False))
+        return summary

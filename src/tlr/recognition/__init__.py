@@ -1,0 +1,1 @@
+"""Recognition: the inter-frame buffer, MSER box correction, colour from hue, temporal state logic."""

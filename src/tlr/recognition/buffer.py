@@ -1,0 +1,105 @@
+"""The inter-frame buffer (method.md section 4, paper Fig. 4).
+
+After each detection, every detected box is compared by centre distance with every tracked
+target. A box near a target corrects it. A box near no target is a *candidate*: it is not
+tracked yet; if the next detection finds it again, it enters tracking, otherwise it is
+dropped (a single-detection false positive). A target that ``max_misses`` consecutive
+detections fail to confirm leaves tracking.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from tlr.boxes import centre_distance
+
+
+@dataclass(frozen=True)
+class BufferConfig:
+    match_distance: float = 1.0     # centre distance, in box heights (the larger box), to count as the same light
+    confirm_hits: int = 2           # detections in a row before a candidate is tracked (the paper: 2)
+    max_misses: int = 3             # detections in a row without the target before it leaves
+    min_score: float = 0.0          # detections below this score are ignored by the buffer
+
+
+@dataclass
+class BufferDecision:
+    """What one detection round decided. Indices refer to the detections passed in."""
+
+    corrections: list[tuple[int, int]] = field(default_factory=list)   # (track id, detection index)
+    new: list[int] = field(default_factory=list)                      # detections that enter tracking now
+    gone: list[int] = field(default_factory=list)                     # track ids that leave tracking
+
+
+def _match(a: np.ndarray, b: np.ndarray, max_dist_h: float) -> list[tuple[int, int]]:
+    """Greedy nearest-centre matching of boxes a (N, 4) to b (M, 4) within max_dist_h box heights."""
+    if len(a) == 0 or len(b) == 0:
+        return []
+    d = centre_distance(a, b)
+    ha = (a[:, 3] - a[:, 1])[:, None]
+    hb = (b[:, 3] - b[:, 1])[None, :]
+    limit = max_dist_h * np.maximum(np.maximum(ha, hb), 2.0)
+    pairs = []
+    used_a, used_b = set(), set()
+    for flat in np.argsort(d, axis=None):
+        i, j = np.unravel_index(flat, d.shape)
+        if d[i, j] > limit[i, j]:
+            break
+        if i in used_a or j in used_b:
+            continue
+        used_a.add(i); used_b.add(j)
+        pairs.append((int(i), int(j)))
+    return pairs
+
+
+class InterFrameBuffer:
+    """Owns the candidates and every target's miss count; the tracker owns the targets."""
+
+    def __init__(self, config: BufferConfig = BufferConfig()):
+        self.cfg = config
+        self._candidates = np.zeros((0, 4), np.float32)
+        self._hits = np.zeros(0, np.int64)
+        self._misses: dict[int, int] = {}
+
+    def step(self, detections: np.ndarray, scores: np.ndarray, tracks: dict[int, np.ndarray]) -> BufferDecision:
+        """One detection round: ``detections`` (N, 4) computed on some frame, ``tracks`` the
+        targets' boxes on that same frame (id -> (4,))."""
+        c = self.cfg
+        keep = np.nonzero(np.asarray(scores) >= c.min_score)[0]
+        dets = np.asarray(detections, np.float32).reshape(-1, 4)[keep]
+        out = BufferDecision()
+        ids = list(tracks)
+        track_boxes = np.asarray([tracks[t] for t in ids], np.float32).reshape(-1, 4)
+        # 1. detections near a target correct it
+        matched_dets = set()
+        for ti, di in _match(track_boxes, dets, c.match_distance):
+            out.corrections.append((ids[ti], int(keep[di])))
+            matched_dets.add(di)
+            self._misses[ids[ti]] = 0
+        # 2. targets no detection confirmed: count a miss, leave after max_misses
+        confirmed = {ids[ti] for ti, _ in _match(track_boxes, dets, c.match_distance)}
+        for t in ids:
+            if t not in confirmed:
+                self._misses[t] = self._misses.get(t, 0) + 1
+                if self._misses[t] >= c.max_misses:
+                    out.gone.append(t)
+                    self._misses.pop(t)
+        for t in list(self._misses):
+            if t not in tracks:
+                self._misses.pop(t)
+        # 3. the rest are candidates: confirmed by the previous round's candidates, or new ones
+        rest = [di for di in range(len(dets)) if di not in matched_dets]
+        rest_boxes = dets[rest]
+        hits = np.ones(len(rest), np.int64)
+        for ci, ri in _match(self._candidates, rest_boxes, c.match_distance):
+            hits[ri] = self._hits[ci] + 1
+        enter = hits >= c.confirm_hits
+        out.new = [int(keep[rest[i]]) for i in np.nonzero(enter)[0]]
+        self._candidates = rest_boxes[~enter]
+        self._hits = hits[~enter]
+        return out
+
+    def forget(self, track_id: int) -> None:
+        self._misses.pop(track_id, None)

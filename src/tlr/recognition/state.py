@@ -1,0 +1,149 @@
+"""Temporal state logic for one tracked light: smoothing and hysteresis, a short hold across
+dropouts that never keeps a stale GREEN, the yellow-after-red rule, flashing detection, and a
+confidence for what is reported.
+
+Per frame the light gets either an observation (class probabilities red, yellow, green, off
+from ``colour.light_colour``) or nothing (not seen this frame). ``update`` returns
+``(state, flashing, confidence)``.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from tlr.types import LightState
+
+_CLASS_STATE = (LightState.RED, LightState.YELLOW, LightState.GREEN, LightState.OFF)
+
+
+@dataclass(frozen=True)
+class StateConfig:
+    smoothing: float = 0.5           # EMA weight of the newest observation
+    switch_margin: float = 0.1       # hysteresis: the new state's smoothed probability must lead by this
+    switch_frames: int = 2           # ... for this many observed frames in a row
+    hold_s: float = 1.0              # a RED/YELLOW/OFF light unseen this long becomes UNKNOWN
+    green_hold_s: float = 0.3        # a GREEN light unseen this long becomes UNKNOWN (never a stale GREEN)
+    yellow_after_red: str = "hold_red"   # "hold_red": RED -> YELLOW needs 3x the evidence; "red_yellow":
+                                         # report RED_YELLOW; "allow": no rule
+    flash_window_s: float = 4.0      # history examined for flashing
+    flash_min_hz: float = 0.4        # lit/dark alternation frequency band reported as flashing
+    flash_max_hz: float = 2.5
+    flash_min_cycles: int = 2        # full dark-lit cycles needed in the window
+    min_confidence: float = 0.35     # below this, the reported state is UNKNOWN
+
+    def validate(self) -> None:
+        if self.yellow_after_red not in ("hold_red", "red_yellow", "allow"):
+            raise ValueError(f"yellow_after_red must be hold_red, red_yellow or allow, got {self.yellow_after_red!r}")
+
+
+class LightStateFilter:
+    """One light's temporal state. ``t`` is the frame's timestamp in seconds."""
+
+    def __init__(self, config: StateConfig = StateConfig()):
+        config.validate()
+        self.cfg = config
+        self.probs = np.full(4, 0.25)
+        self.state = LightState.UNKNOWN
+        self.flashing = False
+        self._pending: int | None = None
+        self._pending_frames = 0
+        self._last_seen: float | None = None
+        self._history: deque[tuple[float, int]] = deque()   # (t, lit class or OFF) per observed frame
+
+    # -- flashing ------------------------------------------------------------------------
+    def _flash(self, t: float) -> int | None:
+        """The lit class if the recent history alternates lit/dark in the flashing band."""
+        c = self.cfg
+        while self._history and self._history[0][0] < t - c.flash_window_s:
+            self._history.popleft()
+        if len(self._history) < 4:
+            return None
+        segments = []  # (is_lit, start, end)
+        for ts, k in self._history:
+            lit = k != 3
+            if segments and segments[-1][0] == lit:
+                segments[-1][2] = ts
+            else:
+                segments.append([lit, ts, ts])
+        lit_segments = [s for s in segments if s[0]]
+        dark_segments = [s for s in segments if not s[0]]
+        cycles = min(len(lit_segments), len(dark_segments))
+        if cycles < c.flash_min_cycles:
+            return None
+        starts = [s[1] for s in lit_segments]
+        if len(starts) < 2:
+            return None
+        period = float(np.median(np.diff(starts)))
+        if period <= 0 or not (c.flash_min_hz <= 1.0 / period <= c.flash_max_hz):
+            return None
+        lit_classes = [k for _, k in self._history if k != 3]
+        return int(np.bincount(lit_classes, minlength=3).argmax())
+
+    # -- the update ----------------------------------------------------------------------
+    def update(self, t: float, probs: np.ndarray | None, seen_confidence: float = 1.0
+               ) -> tuple[LightState, bool, float]:
+        c = self.cfg
+        if probs is None:  # not seen: hold, then UNKNOWN; a GREEN is held only briefly
+            if self._last_seen is None:
+                return LightState.UNKNOWN, False, 0.0
+            gap = t - self._last_seen
+            limit = c.green_hold_s if self.state is LightState.GREEN else c.hold_s
+            if gap > limit:
+                self.state, self.flashing = LightState.UNKNOWN, False
+                self.probs = np.full(4, 0.25)
+                self._pending, self._pending_frames = None, 0
+                return LightState.UNKNOWN, False, 0.0
+            conf = self._state_probability() * (1 - gap / limit) if self.state is not LightState.UNKNOWN else 0.0
+            return self.state, self.flashing, conf
+        probs = np.asarray(probs, np.float64)
+        self._last_seen = t
+        self.probs = (1 - c.smoothing) * self.probs + c.smoothing * probs
+        self._history.append((t, int(np.argmax(probs))))
+        # 1. flashing: a lamp alternating lit/dark is one state, not a flicker of states
+        lit = self._flash(t)
+        if lit is not None:
+            self.state, self.flashing = _CLASS_STATE[lit], True
+            self._pending, self._pending_frames = None, 0
+            conf = float(min(1.0, self.probs[lit] + self.probs[3])) * seen_confidence
+            return self.state, True, conf
+        self.flashing = False
+        # 2. hysteresis on the smoothed probabilities
+        best = int(np.argmax(self.probs))
+        if self.state is LightState.UNKNOWN:
+            self.state = _CLASS_STATE[best]
+        else:
+            cur = self._index(self.state)
+            if best != cur and self.probs[best] - self.probs[cur] > c.switch_margin:
+                self._pending_frames = self._pending_frames + 1 if self._pending == best else 1
+                self._pending = best
+                need = c.switch_frames
+                if self.state in (LightState.RED, LightState.RED_YELLOW) and best == 1:
+                    # 3. yellow after red: physically implausible alone (red is followed by
+                    #    green or red+yellow), so it needs more evidence or means red+yellow
+                    if c.yellow_after_red == "hold_red":
+                        need = 3 * c.switch_frames
+                    elif c.yellow_after_red == "red_yellow":
+                        if self._pending_frames >= need:
+                            self.state = LightState.RED_YELLOW
+                        need = 10 ** 9
+                if self._pending_frames >= need:
+                    self.state = _CLASS_STATE[best]
+                    self._pending, self._pending_frames = None, 0
+            else:
+                self._pending, self._pending_frames = None, 0
+        conf = self._state_probability() * seen_confidence
+        if conf < c.min_confidence:
+            return LightState.UNKNOWN, False, conf
+        return self.state, False, conf
+
+    def _state_probability(self) -> float:
+        if self.state is LightState.RED_YELLOW:  # both lamps lit: either class is evidence
+            return float(min(1.0, self.probs[0] + self.probs[1]))
+        return float(self.probs[self._index(self.state)])
+
+    @staticmethod
+    def _index(state: LightState) -> int:
+        return 0 if state in (LightState.RED, LightState.RED_YELLOW) else int(state) if int(state) < 4 else 3

@@ -1,0 +1,114 @@
+"""A tiny end-to-end run: train a few steps on synthetic stills, export with the parity check,
+detect and evaluate through the torch-free runtime, and DDP with two CPU processes."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+pytest.importorskip("onnx")
+
+CONFIG = """
+model: {{variant: ours, width: 0.25, input_width: 256, input_height: 160}}
+data: {{synth_stills: 6, synth_width: 320, synth_height: 200, crop_width: 96, crop_height: 96}}
+train: {{epochs: 1, steps_per_epoch: {steps}, batch_size: 4, workers: 0, out: {out}, warmup_steps: 2,
+        val_labels: [{val}], val_split: null, val_every: 1}}
+"""
+
+
+def tlr(*args, env=None):
+    r = subprocess.run([sys.executable, "-m", "tlr.cli", *args], capture_output=True, text=True, env=env, timeout=600)
+    return r
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = tmp_path_factory.mktemp("e2e")
+    r = tlr("synth", "--out", str(root / "val"), "--frames", "3", "--size", "320x200", "--mode", "stills", "--seed", "5")
+    assert r.returncode == 0, r.stderr
+    cfg = root / "tiny.yaml"
+    cfg.write_text(CONFIG.format(steps=4, out=root / "run", val=root / "val" / "labels.csv"))
+    r = tlr("train", "--config", str(cfg))
+    assert r.returncode == 0, r.stderr
+    return root
+
+
+def test_checkpoint_and_log(trained):
+    import torch
+    ck = torch.load(trained / "run" / "last.pt", weights_only=False)
+    assert ck["step"] == 4 and ck["config"]["model"]["width"] == 0.25 and ck["class_names"] == ["red", "yellow", "green", "off"]
+    lines = [json.loads(l) for l in (trained / "run" / "log.jsonl").read_text().splitlines()]
+    assert any("val" in l for l in lines) and lines[-1]["done"]
+
+
+def test_resume_continues_from_the_checkpoint(trained, tmp_path):
+    cfg = tmp_path / "more.yaml"
+    cfg.write_text(CONFIG.format(steps=6, out=trained / "run", val=trained / "val" / "labels.csv"))
+    r = tlr("train", "--config", str(cfg), "--resume")
+    assert r.returncode == 0, r.stderr
+    import torch
+    assert torch.load(trained / "run" / "last.pt", weights_only=False)["step"] == 6
+
+
+def test_export_parity_detect_and_eval(trained, tmp_path):
+    onnx_path = tmp_path / "m.onnx"
+    r = tlr("export", str(trained / "run" / "last.pt"), "--out", str(onnx_path))
+    assert r.returncode == 0, r.stderr
+    assert "max abs diff" in r.stdout
+    diff = float(r.stdout.split("max abs diff")[1].split(")")[0])
+    assert diff < 1e-3
+    r = tlr("detect", str(trained / "val" / "frames"), "--out", str(tmp_path / "det"), "--model", str(onnx_path),
+            "--backend", "onnxruntime", "--score", "0.0001")
+    assert r.returncode == 0, r.stderr
+    assert len(list((tmp_path / "det").glob("*.jpg"))) == 3
+    out = tmp_path / "eval.json"
+    r = tlr("eval", "detection", "--labels", str(trained / "val" / "labels.csv"), "--model", str(onnx_path),
+            "--json", str(out))
+    assert r.returncode == 0, r.stderr
+    data = json.loads(out.read_text())
+    for key in ("tp", "fp", "fn", "precision", "recall", "f1", "ap50", "fps", "state_accuracy"):
+        assert key in data
+
+
+def test_wrong_model_files(trained, tmp_path):
+    (tmp_path / "bad.onnx").write_bytes(b"garbage")
+    for model in (tmp_path / "missing.onnx", tmp_path / "bad.onnx"):
+        r = tlr("detect", str(trained / "val" / "frames"), "--out", str(tmp_path / "o"), "--model", str(model))
+        assert r.returncode == 2 and r.stderr.startswith("tlr: error:") and r.stderr.count("\n") == 1
+    r = tlr("export", str(tmp_path / "bad.onnx"), "--out", str(tmp_path / "x.onnx"))
+    assert r.returncode == 2 and "checkpoint" in r.stderr
+
+
+def test_runtime_never_imports_torch(trained, tmp_path):
+    onnx_path = tmp_path / "m.onnx"
+    assert tlr("export", str(trained / "run" / "last.pt"), "--out", str(onnx_path)).returncode == 0
+    code = f"""
+import sys, numpy as np
+from tlr.detector.runtime import DetectorRuntime
+from tlr.pipeline.run import run_pipeline
+d = DetectorRuntime({str(onnx_path)!r}, backend="onnxruntime")
+d(np.zeros((200, 320, 3), np.uint8))
+d2 = DetectorRuntime({str(onnx_path)!r}, backend="openvino")
+d2(np.zeros((100, 100, 3), np.uint8))
+assert "torch" not in sys.modules, "torch was imported"
+print("ok", d2.backend)
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.startswith("ok"), r.stderr
+
+
+def test_ddp_two_cpu_processes(trained, tmp_path):
+    cfg = tmp_path / "ddp.yaml"
+    cfg.write_text(CONFIG.format(steps=3, out=tmp_path / "ddp", val=trained / "val" / "labels.csv").replace(
+        "synth_stills: 6", "synth_stills: 4"))
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    r = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port", "29531",
+                        "-m", "tlr.cli", "train", "--config", str(cfg)], capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    import torch
+    assert torch.load(tmp_path / "ddp" / "last.pt", weights_only=False)["step"] == 3

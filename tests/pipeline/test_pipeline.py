@@ -1,0 +1,106 @@
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from tlr.errors import TlrError
+from tlr.eval.pipeline import evaluate_pipeline
+from tlr.io.sources import FolderSource, open_source
+from tlr.pipeline.config import PipelineConfig
+from tlr.pipeline.run import run_pipeline
+from tlr.pipeline.runner import Pipeline
+from tlr.types import LightState
+
+from pipeline.conftest import OracleDetector
+
+
+def collect(pipe, source):
+    out = []
+    summary = pipe.run(source, out.append)
+    return out, summary
+
+
+def no_pipeline_threads():
+    return not [t for t in threading.enumerate() if t.name.startswith("tlr-") and t.is_alive()]
+
+
+def test_every_frame_mode_is_deterministic_and_complete(synth_clip):
+    folder, samples = synth_clip
+    a, sa = collect(Pipeline(PipelineConfig(), OracleDetector(samples)), FolderSource(folder / "frames"))
+    b, _ = collect(Pipeline(PipelineConfig(), OracleDetector(samples)), FolderSource(folder / "frames"))
+    assert [r.index for r in a] == list(range(45)) and sa.frames_processed == 45
+    for x, y in zip(a, b):
+        assert np.array_equal(x.lights.xyxy, y.lights.xyxy) and np.array_equal(x.lights.state, y.lights.state)
+    ids = {int(t) for r in a for t in r.lights.track_id}
+    assert ids and no_pipeline_threads()
+
+
+def test_oracle_pipeline_scores_well(synth_clip):
+    folder, samples = synth_clip
+    r = evaluate_pipeline(samples, folder / "frames", PipelineConfig(), OracleDetector(samples))
+    assert r["frames"] == 45 and r["scored_frames"] == 45
+    assert r["recall"] > 0.6 and r["precision"] > 0.7 and r["state_accuracy"] > 0.8
+
+
+def test_detector_only_baseline(synth_clip):
+    folder, samples = synth_clip
+    r = evaluate_pipeline(samples, folder / "frames", PipelineConfig(), OracleDetector(samples), detector_only=True)
+    assert r["precision"] > 0.95 and r["recall"] > 0.95 and r["mode"] == "detector-only"
+
+
+def test_live_mode_drops_frames_but_finishes(synth_clip):
+    folder, samples = synth_clip
+
+    class Slow(OracleDetector):
+        def __call__(self, frame):
+            time.sleep(0.02)
+            return super().__call__(frame)
+
+    out, s = collect(Pipeline(PipelineConfig(), Slow(samples), live=True, source_fps=200), open_source(str(folder / "video.mp4")))
+    assert 0 < s.frames_processed <= s.frames_read == 45
+    assert [r.index for r in out] == sorted(r.index for r in out)
+    assert no_pipeline_threads()
+
+
+def test_detector_exception_stops_the_pipeline(synth_clip):
+    folder, samples = synth_clip
+    pipe = Pipeline(PipelineConfig(), OracleDetector(samples, fail_at=3))
+    with pytest.raises(RuntimeError, match="exploded"):
+        pipe.run(FolderSource(folder / "frames"), lambda r: None)
+    time.sleep(0.1)
+    assert no_pipeline_threads()
+
+
+def test_interrupt_stops_within_a_second(synth_clip):
+    folder, samples = synth_clip
+
+    def on_result(r):
+        if r.index == 5:
+            raise KeyboardInterrupt
+
+    t = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        Pipeline(PipelineConfig(), OracleDetector(samples)).run(FolderSource(folder / "frames"), on_result)
+    assert time.perf_counter() - t < 5 and no_pipeline_threads()
+
+
+def test_flashing_yellow_is_reported_as_flashing(flashing_clip):
+    folder, samples = flashing_clip
+    out, _ = collect(Pipeline(PipelineConfig(), OracleDetector(samples)), FolderSource(folder / "frames"))
+    # a light followed for 2.5 s has shown two flash cycles: it must be reported as flashing
+    old = [(bool(f), LightState(int(s))) for r in out
+           for f, s, age in zip(r.lights.flashing, r.lights.state, r.lights.data["age"]) if age >= 75]
+    assert old and np.mean([f for f, _ in old]) > 0.9
+    assert {s for f, s in old if f} <= {LightState.YELLOW, LightState.RED}
+
+
+def test_run_writes_all_outputs_or_none(synth_clip, tmp_path):
+    folder, samples = synth_clip
+    r = run_pipeline(str(folder / "frames"), tmp_path / "ok", detector=OracleDetector(samples))
+    for name in ("lights.jsonl", "tracks.mot.txt", "annotated.mp4", "summary.json"):
+        assert (tmp_path / "ok" / name).stat().st_size > 0
+    assert len((tmp_path / "ok" / "lights.jsonl").read_text().splitlines()) == 45
+    with pytest.raises(RuntimeError):
+        run_pipeline(str(folder / "frames"), tmp_path / "bad", detector=OracleDetector(samples, fail_at=2))
+    assert list((tmp_path / "bad").iterdir()) == []

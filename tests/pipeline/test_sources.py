@@ -1,0 +1,58 @@
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+
+from tlr.errors import TlrError
+from tlr.io.sources import FolderSource, open_source
+
+
+def test_missing_empty_and_corrupt_inputs(tmp_path):
+    with pytest.raises(TlrError, match="not found"):
+        open_source(str(tmp_path / "nope.mp4"))
+    (tmp_path / "empty.mp4").write_bytes(b"")
+    with pytest.raises(TlrError, match="empty file"):
+        open_source(str(tmp_path / "empty.mp4"))
+    (tmp_path / "junk.mp4").write_bytes(np.random.default_rng(0).bytes(5000))
+    with pytest.raises(TlrError, match="cannot open|no decodable"):
+        open_source(str(tmp_path / "junk.mp4"))
+    (tmp_path / "noimg").mkdir()
+    with pytest.raises(TlrError, match="no images"):
+        open_source(str(tmp_path / "noimg"))
+
+
+def test_camera_that_cannot_open():
+    with pytest.raises(TlrError, match="cannot open camera"):
+        open_source("97")
+
+
+def test_folder_unreadable_image_and_size_change(tmp_path):
+    d = tmp_path / "f"
+    d.mkdir()
+    cv2.imwrite(str(d / "000.png"), np.zeros((20, 30, 3), np.uint8))
+    cv2.imwrite(str(d / "001.png"), np.zeros((20, 30), np.uint8))   # grey: converted
+    (d / "002.png").write_bytes(b"not a png")
+    frames = []
+    with pytest.raises(TlrError, match="002.png"):
+        for i, t, f in FolderSource(d):
+            frames.append(f)
+    assert len(frames) == 2 and frames[1].shape == (20, 30, 3)
+    (d / "002.png").unlink()
+    cv2.imwrite(str(d / "002.png"), np.zeros((40, 30, 3), np.uint8))
+    with pytest.raises(TlrError, match="differs from the first"):
+        list(FolderSource(d))
+
+
+def test_truncated_video_is_flagged(synth_clip, tmp_path):
+    folder, _ = synth_clip
+    data = (folder / "video.mp4").read_bytes()
+    cut = tmp_path / "cut.mp4"
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    try:
+        src = open_source(str(cut))
+    except TlrError:
+        pytest.skip("this OpenCV build cannot open an mp4 cut short at all")
+    n = sum(1 for _ in src)
+    assert n < 45
+    assert src.truncated or src.frame_count is None or n >= src.frame_count - 1

@@ -1,0 +1,65 @@
+import numpy as np
+
+from tlr.boxes import iou_matrix
+from tlr.recognition.buffer import BufferConfig, InterFrameBuffer
+from tlr.recognition.colour import light_colour
+from tlr.recognition.mser import MserConfig, mser_correct
+from tlr.synth.heads import HeadStyle, composite, render_head
+from tlr.types import LightState
+
+BOX = np.array([[100, 50, 110, 75]], np.float32)
+
+
+def test_candidate_enters_only_when_the_next_detection_confirms_it():
+    b = InterFrameBuffer(BufferConfig(confirm_hits=2))
+    d1 = b.step(BOX, np.array([0.9]), {})
+    assert d1.new == [] and d1.corrections == []
+    d2 = b.step(BOX + 1, np.array([0.9]), {})
+    assert d2.new == [0]
+
+
+def test_single_detection_false_positive_is_dropped():
+    b = InterFrameBuffer()
+    b.step(BOX, np.array([0.9]), {})
+    b.step(np.zeros((0, 4)), np.zeros(0), {})
+    assert b.step(BOX, np.array([0.9]), {}).new == []  # the candidate was forgotten
+
+
+def test_targets_are_corrected_and_leave_after_misses():
+    b = InterFrameBuffer(BufferConfig(max_misses=2))
+    tracks = {7: BOX[0] + 2}
+    d = b.step(BOX, np.array([0.9]), tracks)
+    assert d.corrections == [(7, 0)] and d.new == []
+    assert b.step(np.zeros((0, 4)), np.zeros(0), tracks).gone == []
+    assert b.step(np.zeros((0, 4)), np.zeros(0), tracks).gone == [7]
+
+
+def _scene(state):
+    frame = np.full((120, 120, 3), 120.0, np.float32)
+    layers = render_head(HeadStyle(), state, 60)
+    box = composite(frame, layers, 30, 20)
+    return np.clip(frame, 0, 255).astype(np.uint8), np.array(box, np.float32)
+
+
+def test_colour_from_hue_and_position():
+    for state, k in ((LightState.RED, 0), (LightState.YELLOW, 1), (LightState.GREEN, 2), (LightState.OFF, 3)):
+        frame, box = _scene(state)
+        p = light_colour(frame, box, None)
+        assert int(np.argmax(p)) == k, (state, p)
+
+
+def test_detector_cue_breaks_a_tie():
+    frame, box = _scene(LightState.OFF)
+    p = light_colour(frame, box, np.array([0.05, 0.05, 0.05, 0.85]))
+    assert int(np.argmax(p)) == 3
+
+
+def test_mser_tightens_a_loose_box_on_a_dark_housing():
+    frame = np.full((200, 200, 3), 200, np.uint8)
+    frame[60:120, 90:112] = 25   # the housing
+    truth = np.array([90, 60, 112, 120], np.float32)
+    loose = np.array([84, 52, 118, 126], np.float32)
+    fixed = mser_correct(frame, loose, MserConfig(enabled=True))
+    assert iou_matrix(fixed[None], truth[None])[0, 0] > iou_matrix(loose[None], truth[None])[0, 0]
+    tiny = np.array([10, 10, 13, 14], np.float32)
+    assert np.array_equal(mser_correct(frame, tiny, MserConfig(enabled=True)), tiny)

@@ -1,0 +1,75 @@
+import numpy as np
+
+from tlr.recognition.state import LightStateFilter, StateConfig
+from tlr.types import LightState
+
+RED, YELLOW, GREEN, OFF = (np.eye(4)[i] * 0.9 + 0.025 for i in range(4))
+
+
+def feed(f, seq, fps=30.0, start=0.0):
+    out = []
+    for k, p in enumerate(seq):
+        out.append(f.update(start + k / fps, p))
+    return out
+
+
+def test_single_frame_flicker_does_not_switch():
+    f = LightStateFilter()
+    out = feed(f, [RED] * 10 + [GREEN] + [RED] * 5)
+    assert all(s is LightState.RED for s, _, _ in out)
+
+
+def test_switch_after_consistent_evidence():
+    f = LightStateFilter()
+    out = feed(f, [GREEN] * 10 + [YELLOW] * 6)
+    assert out[-1][0] is LightState.YELLOW and out[9][0] is LightState.GREEN
+
+
+def test_green_is_never_held_stale():
+    c = StateConfig(green_hold_s=0.3, hold_s=1.0)
+    f = LightStateFilter(c)
+    feed(f, [GREEN] * 10)
+    assert f.update(10 / 30 + 0.1, None)[0] is LightState.GREEN        # short dropout: held
+    assert f.update(10 / 30 + 0.5, None)[0] is LightState.UNKNOWN      # past the green hold
+    g = LightStateFilter(c)
+    feed(g, [RED] * 10)
+    assert g.update(10 / 30 + 0.5, None)[0] is LightState.RED          # red is held longer
+    assert g.update(10 / 30 + 1.5, None)[0] is LightState.UNKNOWN
+
+
+def test_no_green_after_dropout_when_last_seen_was_not_green():
+    f = LightStateFilter()
+    feed(f, [RED] * 10)
+    states = [f.update(0.4 + k / 30, None)[0] for k in range(60)]
+    assert LightState.GREEN not in states
+
+
+def test_yellow_after_red_needs_more_evidence():
+    f = LightStateFilter(StateConfig(yellow_after_red="hold_red", switch_frames=2))
+    out = feed(f, [RED] * 10 + [YELLOW] * 4)
+    assert f.state is LightState.RED and all(s is not LightState.YELLOW for s, _, _ in out)
+    g = LightStateFilter(StateConfig(yellow_after_red="allow", switch_frames=2))
+    assert feed(g, [RED] * 10 + [YELLOW] * 4)[-1][0] is LightState.YELLOW
+    h = LightStateFilter(StateConfig(yellow_after_red="red_yellow", switch_frames=2))
+    assert feed(h, [RED] * 10 + [YELLOW] * 4)[-1][0] is LightState.RED_YELLOW
+
+
+def test_flashing_yellow_is_one_state_not_a_flicker():
+    f = LightStateFilter()
+    seq = ([YELLOW] * 15 + [OFF] * 15) * 4   # 1 Hz at 30 fps
+    out = feed(f, seq)
+    assert out[-1][1] and out[-1][0] is LightState.YELLOW
+    late = out[75:]
+    assert all(fl and s is LightState.YELLOW for s, fl, _ in late)
+
+
+def test_slow_cycle_is_not_flashing():
+    f = LightStateFilter()
+    out = feed(f, [GREEN] * 90 + [OFF] * 90 + [GREEN] * 90)
+    assert not any(fl for _, fl, _ in out)
+
+
+def test_confidence_in_range():
+    f = LightStateFilter()
+    for s, _, c in feed(f, [RED] * 5 + [None] * 3 + [GREEN] * 5):
+        assert 0.0 <= c <= 1.0
