@@ -1,7 +1,7 @@
 import subprocess
 import sys
 
-from conftest import shared_data
+from helpers import shared_data
 
 
 def run(*args, cwd=None):

@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import shared_data
+from helpers import shared_data
 from tlr.datasets import detect_format, read_dataset, write_dataset
 from tlr.errors import TlrError
 from tlr.types import LightState

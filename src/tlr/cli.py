@@ -110,7 +110,7 @@ def cmd_export(args) -> int:
         from tlr.detector.export import export_onnx, quantize_int8
     except ImportError as e:
         raise TlrError(f"export needs torch and onnx: pip install torch==2.13.0 'tlr[train]' ({e.name} is missing)") from None
-    report = export_onnx(args.checkpoint, args.out)
+    report = export_onnx(args.checkpoint, args.out, input_size=args.input_size)
     print(f"wrote {args.out} (ONNX vs PyTorch max abs diff {report['max_abs_diff']:.2e})")
     if args.int8:
         from tlr.datasets import filter_split, read_dataset
@@ -379,6 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("checkpoint")
     q.add_argument("--out", required=True, help="ONNX file to write")
     q.add_argument("--int8", help="also write a statically quantised INT8 model here")
+    q.add_argument("--input-size", type=_size, help="WIDTHxHEIGHT network input (default: the trained one)")
     q.add_argument("--calibration", nargs="+", default=["../shared/data/dtld/labels.csv"],
                    help="label files whose train images calibrate INT8")
     q.add_argument("--calibration-images", type=int, default=64)

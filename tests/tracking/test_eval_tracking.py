@@ -2,7 +2,7 @@ import json
 import subprocess
 import sys
 
-from conftest import shared_data
+from helpers import shared_data
 from tlr.datasets import read_dataset
 from tlr.eval.tracking import evaluate_tracking, light_runs
 from tlr.synth.generator import SynthConfig, write_synth

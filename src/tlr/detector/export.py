@@ -41,12 +41,20 @@ def load_checkpoint(path: str | Path) -> tuple[Detector, DetectorExperiment, dic
     return model.eval(), exp, ck
 
 
-def export_onnx(checkpoint: str | Path, out: str | Path, *, check: bool = True, opset: int = 17) -> dict:
+def export_onnx(checkpoint: str | Path, out: str | Path, *, check: bool = True, opset: int = 17,
+                input_size: tuple[int, int] | None = None) -> dict:
     """Export the EMA weights to ONNX (fixed input size), write metadata, and check that ONNX
-    Runtime reproduces PyTorch's outputs on a random and a real-looking input."""
+    Runtime reproduces PyTorch's outputs on a random and a real-looking input. ``input_size``
+    (w, h) overrides the trained input size (the network is fully convolutional)."""
+    import dataclasses
+
     import onnx
 
     model, exp, ck = load_checkpoint(checkpoint)
+    if input_size is not None:
+        w, h = input_size
+        exp = dataclasses.replace(exp, model=dataclasses.replace(exp.model, input_width=w, input_height=h))
+        exp.model.resolved()
     m = exp.model
     x = torch.rand(1, 3, m.input_height, m.input_width)
     names = [f"stride{s}" for s in model.strides]

@@ -55,7 +55,10 @@ class Recognizer:
         since then."""
         if det_index > index:
             raise TlrError(f"detection of frame {det_index} applied at earlier frame {index}")
-        then = self.history.get(det_index, self.history.get(index, {}))
+        # the targets where they were on the detection's frame (or the last processed frame
+        # before it, when live mode dropped that frame)
+        earlier = [k for k in self.history if k <= det_index]
+        then = self.history[earlier[-1]] if earlier else self.history.get(index, {})
         now = self.history.get(index, {})
         decision = self.buffer.step(dets.xyxy, dets.score, then)
         probs = dets.data.get("class_probs")

@@ -1,0 +1,124 @@
+"""Whole-system numbers (the paper's Table 6) on this CPU: live mode vs the detector-only
+baseline, on ../shared/data/udacity_site and on synthetic 1280x720 sequences; the paper's t-test
+over sequences; and resident memory over a long run.
+
+    python benchmarks/pipeline_speed.py [--memory-frames 20000]
+
+Writes benchmarks/results/pipeline.{md,json} and pipeline_threads.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _machine import describe  # noqa: E402
+
+from tlr.datasets import read_dataset  # noqa: E402
+from tlr.eval.pipeline import evaluate_pipeline, save_thread_plot, t_test  # noqa: E402
+from tlr.io.sources import FolderSource  # noqa: E402
+from tlr.pipeline.config import PipelineConfig  # noqa: E402
+from tlr.pipeline.run import make_detector  # noqa: E402
+from tlr.pipeline.runner import Pipeline  # noqa: E402
+from tlr.synth.generator import SynthConfig, write_synth  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared" / "data"
+CACHE = ROOT / "benchmarks" / ".cache"
+
+
+def rss_mb() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS"):
+                return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+class Cycling(FolderSource):
+    """A folder's frames decoded once and offered ``n`` times over, for long runs."""
+
+    def __init__(self, folder, n):
+        super().__init__(folder)
+        self.cache = [f for _, _, f in super().__iter__()]
+        self.n = n
+
+    def __iter__(self):
+        for i in range(self.n):
+            yield i, i / self.fps, self.cache[i % len(self.cache)]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--memory-frames", type=int, default=20000)
+    ap.add_argument("--synth-frames", type=int, default=300)
+    args = ap.parse_args()
+    cfg = PipelineConfig()
+    det = make_detector(cfg)
+    seqs = []
+    if (SHARED / "udacity_site").exists():
+        seqs.append(("udacity_site", read_dataset(SHARED / "udacity_site" / "labels.csv"), SHARED / "udacity_site" / "frames"))
+    for seed in (21, 22, 23, 24):
+        folder = CACHE / f"pipe_synth_{seed}_{args.synth_frames}"
+        if not (folder / "labels.csv").exists():
+            write_synth(SynthConfig(frames=args.synth_frames, seed=seed, flashing_prob=0.2), folder)
+        seqs.append((f"synthetic seed {seed} (1280x720)", read_dataset(folder / "labels.csv"), folder / "frames"))
+    results = {}
+    for name, samples, frames in seqs:
+        for mode, kw in (("live", dict(live=True, source_fps=0.0)), ("every-frame", {}), ("detector-only", dict(detector_only=True))):
+            r = evaluate_pipeline(samples, frames, cfg, det, **kw)
+            results.setdefault(name, {})[mode] = r
+            print(f"{name:32s} {mode:13s} frames {r['frames']:4d}/{r['frames_read']:4d} FPS {r['fps']:6.1f} "
+                  f"P {r['precision']:.3f} R {r['recall']:.3f} F1 {r['f1']:.3f} state {r['state_accuracy']:.3f}", flush=True)
+    tests = {}
+    for key in ("fps", "precision", "recall"):
+        base = float(np.mean([v["detector-only"][key] for v in results.values()]))
+        tests[key] = t_test([v["live"][key] for v in results.values()], base)
+    mem = []
+    if args.memory_frames:
+        src = Cycling(seqs[-1][2], args.memory_frames)
+        marks = []
+
+        def on_result(r):
+            if r.index % 1000 == 0:
+                marks.append((r.index, rss_mb()))
+        s = Pipeline(cfg, det, live=False).run(src, on_result)
+        mem = marks
+        print(f"memory over {s.frames_processed} frames: " + ", ".join(f"{i}:{m:.0f}MB" for i, m in marks[:: max(1, len(marks) // 8)]))
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    lines = ["# Whole pipeline (paper Table 6) on this CPU", "", f"Machine: {describe()}",
+             "Command: `python benchmarks/pipeline_speed.py`", "",
+             "Live: frames offered as fast as they decode, tracker and detector always on the newest frame (dropped "
+             "frames are not scored); every-frame: detection on every 3rd frame, tracking on all; detector-only: the "
+             f"baseline, detection on every frame. Detector backend: {det.backend}, 1 inference thread.", "",
+             "| sequence | mode | processed / read frames | time s | FPS | precision | recall | F1 | state accuracy |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for name, modes in results.items():
+        for mode, r in modes.items():
+            lines.append(f"| {name} | {mode} | {r['frames']} / {r['frames_read']} | {r['processing_time_s']:.1f} | {r['fps']:.1f} | "
+                         f"{r['precision']:.3f} | {r['recall']:.3f} | {r['f1']:.3f} | {r['state_accuracy']:.3f} |")
+    lines += ["", "One-sample t-test (paper eq. 15-17) of the live pipeline's per-sequence values against the "
+              "detector-only mean:", "", "| metric | live mean | mu0 (detector-only) | S | T | t_0.95(n-1) | reject H0 |", "|---|---|---|---|---|---|---|"]
+    for k, t in tests.items():
+        lines.append(f"| {k} | {t['mean']:.3f} | {t['mu0']:.3f} | {t['S']:.3f} | {t['T']:.2f} | {t['critical']:.3f} | {t['reject_h0']} |")
+    if mem:
+        lines += ["", f"Resident memory over a {args.memory_frames}-frame every-frame run (1280x720, frames cycled): "
+                  + ", ".join(f"frame {i}: {m:.0f} MB" for i, m in mem[:: max(1, len(mem) // 10)])
+                  + f"; peak resident memory of the whole benchmark process {peak:.0f} MB."]
+    out = ROOT / "benchmarks" / "results"
+    (out / "pipeline.md").write_text("\n".join(lines) + "\n")
+    (out / "pipeline.json").write_text(json.dumps({"machine": describe(), "results": results, "t_tests": tests,
+                                                   "memory_mb": mem, "peak_rss_mb": peak}, indent=1, default=str))
+    first = next(iter(results.values()))
+    save_thread_plot({m: first[m] for m in ("live", "detector-only")}, out / "pipeline_threads.png")
+    print(f"wrote {out / 'pipeline.md'}")
+
+
+if __name__ == "__main__":
+    main()

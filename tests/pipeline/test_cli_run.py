@@ -1,0 +1,53 @@
+"""`tlr run` / `tlr demo` / `tlr eval pipeline` through the CLI with the shipped model."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from helpers import shared_data
+from tlr.detector.runtime import DEFAULT_MODEL
+
+pytestmark = pytest.mark.skipif(not DEFAULT_MODEL.exists(), reason="no shipped model")
+
+
+def tlr(*args):
+    return subprocess.run([sys.executable, "-m", "tlr.cli", *args], capture_output=True, text=True, timeout=600)
+
+
+def test_demo_end_to_end(tmp_path):
+    r = tlr("demo", "--out", str(tmp_path / "demo"), "--frames", "40")
+    assert r.returncode == 0, r.stderr
+    lines = (tmp_path / "demo" / "lights.jsonl").read_text().splitlines()
+    assert len(lines) == 40
+    rec = json.loads(lines[-1])
+    assert set(rec) == {"frame", "timestamp", "lights"}
+    for light in rec["lights"]:
+        assert {"id", "box", "state", "flashing", "confidence", "age", "elements"} <= set(light)
+    assert (tmp_path / "demo" / "annotated.mp4").stat().st_size > 0
+    summary = json.loads((tmp_path / "demo" / "summary.json").read_text())
+    assert summary["frames_processed"] == 40
+
+
+def test_run_bad_inputs_fail_cleanly(tmp_path):
+    (tmp_path / "junk.mp4").write_bytes(b"\x00" * 4096)
+    (tmp_path / "empty").mkdir()
+    for inp in (tmp_path / "missing.mp4", tmp_path / "junk.mp4", tmp_path / "empty"):
+        out = tmp_path / ("out_" + inp.name)
+        r = tlr("run", str(inp), "--out", str(out))
+        assert r.returncode == 2, r.stderr
+        assert r.stderr.startswith("tlr: error:") and r.stderr.count("\n") == 1, r.stderr
+        assert not out.exists() or not any(out.iterdir())
+
+
+def test_eval_pipeline_on_udacity(tmp_path):
+    labels = shared_data("udacity_site") / "labels.csv"
+    out = tmp_path / "p.json"
+    r = tlr("eval", "pipeline", "--labels", str(labels), "--json", str(out))
+    assert r.returncode == 0, r.stderr
+    data = json.loads(out.read_text())
+    for key in ("frames", "fps", "precision", "recall", "f1", "state_accuracy"):
+        assert key in data
+    assert data["frames"] == 610
+    assert (tmp_path / "p_threads.png").exists()
