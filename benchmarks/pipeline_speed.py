@@ -71,7 +71,7 @@ def main():
         seqs.append((f"synthetic seed {seed} (1280x720)", read_dataset(folder / "labels.csv"), folder / "frames"))
     results = {}
     for name, samples, frames in seqs:
-        for mode, kw in (("live", dict(live=True, source_fps=0.0)), ("every-frame", {}), ("detector-only", dict(detector_only=True))):
+        for mode, kw in (("live", dict(live=True, source_fps=100.0)), ("every-frame", {}), ("detector-only", dict(detector_only=True))):
             r = evaluate_pipeline(samples, frames, cfg, det, **kw)
             results.setdefault(name, {})[mode] = r
             print(f"{name:32s} {mode:13s} frames {r['frames']:4d}/{r['frames_read']:4d} FPS {r['fps']:6.1f} "
@@ -94,7 +94,7 @@ def main():
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     lines = ["# Whole pipeline (paper Table 6) on this CPU", "", f"Machine: {describe()}",
              "Command: `python benchmarks/pipeline_speed.py`", "",
-             "Live: frames offered as fast as they decode, tracker and detector always on the newest frame (dropped "
+             "Live: frames offered at 100 frames/s (the paper's reading rate), tracker and detector always on the newest frame (dropped "
              "frames are not scored); every-frame: detection on every 3rd frame, tracking on all; detector-only: the "
              f"baseline, detection on every frame. Detector backend: {det.backend}, 1 inference thread.", "",
              "| sequence | mode | processed / read frames | time s | FPS | precision | recall | F1 | state accuracy |",

@@ -6,8 +6,13 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 from pathlib import Path
+
+# FFmpeg (inside OpenCV) prints its own decoder complaints straight to stderr; the CLI reports
+# bad videos itself in one line, so keep FFmpeg quiet unless the user asked otherwise.
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
 
 from tlr.errors import TlrError
 
@@ -110,7 +115,7 @@ def cmd_export(args) -> int:
         from tlr.detector.export import export_onnx, quantize_int8
     except ImportError as e:
         raise TlrError(f"export needs torch and onnx: pip install torch==2.13.0 'tlr[train]' ({e.name} is missing)") from None
-    report = export_onnx(args.checkpoint, args.out, input_size=args.input_size)
+    report = export_onnx(args.checkpoint, args.out, input_size=args.input_size, score_threshold=args.score_threshold)
     print(f"wrote {args.out} (ONNX vs PyTorch max abs diff {report['max_abs_diff']:.2e})")
     if args.int8:
         from tlr.datasets import filter_split, read_dataset
@@ -380,6 +385,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out", required=True, help="ONNX file to write")
     q.add_argument("--int8", help="also write a statically quantised INT8 model here")
     q.add_argument("--input-size", type=_size, help="WIDTHxHEIGHT network input (default: the trained one)")
+    q.add_argument("--score-threshold", type=float, help="operating point stored in the model (default: the config's)")
     q.add_argument("--calibration", nargs="+", default=["../shared/data/dtld/labels.csv"],
                    help="label files whose train images calibrate INT8")
     q.add_argument("--calibration-images", type=int, default=64)

@@ -42,7 +42,7 @@ def load_checkpoint(path: str | Path) -> tuple[Detector, DetectorExperiment, dic
 
 
 def export_onnx(checkpoint: str | Path, out: str | Path, *, check: bool = True, opset: int = 17,
-                input_size: tuple[int, int] | None = None) -> dict:
+                input_size: tuple[int, int] | None = None, score_threshold: float | None = None) -> dict:
     """Export the EMA weights to ONNX (fixed input size), write metadata, and check that ONNX
     Runtime reproduces PyTorch's outputs on a random and a real-looking input. ``input_size``
     (w, h) overrides the trained input size (the network is fully convolutional)."""
@@ -55,6 +55,8 @@ def export_onnx(checkpoint: str | Path, out: str | Path, *, check: bool = True, 
         w, h = input_size
         exp = dataclasses.replace(exp, model=dataclasses.replace(exp.model, input_width=w, input_height=h))
         exp.model.resolved()
+    if score_threshold is not None:  # the operating point stored in the model's metadata
+        exp = dataclasses.replace(exp, detect=dataclasses.replace(exp.detect, score_threshold=score_threshold))
     m = exp.model
     x = torch.rand(1, 3, m.input_height, m.input_width)
     names = [f"stride{s}" for s in model.strides]

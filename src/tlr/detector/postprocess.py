@@ -32,10 +32,13 @@ class Letterbox:
         return cls(min(input_width / width, input_height / height), width, height)
 
     def apply(self, frame: np.ndarray, input_width: int, input_height: int) -> np.ndarray:
-        """BGR uint8 frame -> (input_height, input_width, 3) uint8 canvas, padded with grey 114."""
+        """BGR uint8 frame -> (input_height, input_width, 3) uint8 canvas, padded with grey 114.
+
+        Bilinear, as the training crops are warped (and 3x faster than area averaging here)."""
         nw, nh = max(1, round(self.width * self.scale)), max(1, round(self.height * self.scale))
-        interp = cv2.INTER_AREA if self.scale < 1 else cv2.INTER_LINEAR
-        resized = cv2.resize(frame, (nw, nh), interpolation=interp) if (nw, nh) != (self.width, self.height) else frame
+        resized = cv2.resize(frame, (nw, nh), interpolation=cv2.INTER_LINEAR) if (nw, nh) != (self.width, self.height) else frame
+        if (nw, nh) == (input_width, input_height):
+            return resized
         canvas = np.full((input_height, input_width, 3), 114, np.uint8)
         canvas[: min(nh, input_height), : min(nw, input_width)] = resized[:input_height, :input_width]
         return canvas
@@ -48,9 +51,8 @@ class Letterbox:
 
 
 def to_input_tensor(canvas_bgr: np.ndarray) -> np.ndarray:
-    """(H, W, 3) BGR uint8 -> (1, 3, H, W) float32 RGB in [0, 1]."""
-    rgb = canvas_bgr[..., ::-1].astype(np.float32) * (1.0 / 255.0)
-    return np.ascontiguousarray(rgb.transpose(2, 0, 1))[None]
+    """(H, W, 3) BGR uint8 -> (1, 3, H, W) float32 RGB in [0, 1] (OpenCV's blobFromImage)."""
+    return cv2.dnn.blobFromImage(canvas_bgr, 1.0 / 255.0, swapRB=True)
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:

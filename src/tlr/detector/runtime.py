@@ -81,7 +81,16 @@ class DetectorRuntime:
                 bf16 = backend != "openvino-fp32" and "BF16" in caps
                 cfg = {"INFERENCE_NUM_THREADS": threads, "INFERENCE_PRECISION_HINT": "bf16" if bf16 else "f32",
                        "PERFORMANCE_HINT": "LATENCY"}
-                compiled = core.compile_model(str(path), "CPU", cfg)
+                # uint8 BGR NHWC in; conversion, BGR->RGB, /255 and NCHW inside the compiled graph
+                from openvino.preprocess import ColorFormat, PrePostProcessor
+                model = core.read_model(str(path))
+                ppp = PrePostProcessor(model)
+                ppp.input().tensor().set_element_type(ov.Type.u8).set_layout(ov.Layout("NHWC")) \
+                    .set_color_format(ColorFormat.BGR)
+                ppp.input().model().set_layout(ov.Layout("NCHW"))
+                ppp.input().preprocess().convert_element_type(ov.Type.f32).convert_color(ColorFormat.RGB).scale(255.0)
+                compiled = core.compile_model(ppp.build(), "CPU", cfg)
+                self._uint8_input = True
                 self._request = compiled.create_infer_request()
                 self._outputs = compiled.outputs
                 self._run = self._run_openvino
@@ -93,6 +102,7 @@ class DetectorRuntime:
         opts.inter_op_num_threads = 1
         self._sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
         self._run = self._run_ort
+        self._uint8_input = False
         return "onnxruntime"
 
     def _run_openvino(self, x: np.ndarray) -> list[np.ndarray]:
@@ -108,7 +118,8 @@ class DetectorRuntime:
         if frame.ndim != 3 or frame.shape[2] != 3 or frame.dtype != np.uint8:
             raise TlrError(f"frames must be BGR uint8 (H, W, 3), got {frame.dtype} {frame.shape}")
         lb = Letterbox.fit(frame.shape[1], frame.shape[0], self.input_width, self.input_height)
-        x = to_input_tensor(lb.apply(frame, self.input_width, self.input_height))
+        canvas = lb.apply(frame, self.input_width, self.input_height)
+        x = np.ascontiguousarray(canvas)[None] if self._uint8_input else to_input_tensor(canvas)
         return self._run(x), lb
 
     def __call__(self, frame: np.ndarray, score_threshold: float | None = None) -> Detections:

@@ -149,6 +149,17 @@ def evaluate_detector(predict, samples, *, score_threshold: float, iou_threshold
             progress(n + 1, len(samples))
     result = counts.summary()
     result.update(coco_ap(gts, preds))
+    # precision / recall / F1 over thresholds, so the operating point is a visible choice
+    sweep = []
+    for th in np.round(np.arange(0.1, 0.95, 0.05), 2):
+        tp = fp = fn = 0
+        for (boxes, dc), (pb, ps) in zip(gts, preds):
+            keep = ps >= th
+            m = match_image(pb[keep], ps[keep], boxes, dc, iou_threshold)
+            tp += len(m.tp_pred); fp += len(m.fp); fn += len(m.fn_gt)
+        p_, r_ = tp / max(1, tp + fp), tp / max(1, tp + fn)
+        sweep.append({"threshold": float(th), "precision": p_, "recall": r_, "f1": 2 * p_ * r_ / max(1e-12, p_ + r_)})
+    result["threshold_sweep"] = sweep
     result["images"] = len(samples)
     result["fps"] = len(samples) / max(elapsed, 1e-9)
     result["score_threshold"] = score_threshold

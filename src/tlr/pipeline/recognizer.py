@@ -59,6 +59,8 @@ class Recognizer:
         # before it, when live mode dropped that frame)
         earlier = [k for k in self.history if k <= det_index]
         then = self.history[earlier[-1]] if earlier else self.history.get(index, {})
+        alive = set(self.tracker.ids)  # an earlier detection of this round may have ended some
+        then = {t: b for t, b in then.items() if t in alive}
         now = self.history.get(index, {})
         decision = self.buffer.step(dets.xyxy, dets.score, then)
         probs = dets.data.get("class_probs")
