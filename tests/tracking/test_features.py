@@ -3,7 +3,6 @@ import pytest
 
 from tlr.tracking.features import (FeatureConfig, UNIFORM_LUT, bhattacharyya, compute_features, lbp_codes,
                                    parse_channels)
-from tlr.tracking.features_fast import compute_features_fast
 
 
 def scene(seed=0):
@@ -34,7 +33,7 @@ def test_fast_kernels_match_reference(channels):
     boxes[:, 2:] = np.maximum(boxes[:, 2:], boxes[:, :2] + 2)
     boxes[0] = [-20, -20, -5, -5]  # wholly outside the frame
     a = compute_features(img, boxes, channels, FeatureConfig(), (12, 24))
-    b = compute_features_fast(img, boxes, channels, FeatureConfig(), (12, 24))
+    b = compute_features(img, boxes, channels, FeatureConfig(), (12, 24), fast=True)
     for name in ("hue", "sat", "lbp", "hog"):
         x, y = getattr(a, name), getattr(b, name)
         assert (x is None) == (y is None)

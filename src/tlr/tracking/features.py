@@ -156,27 +156,37 @@ class ChannelFeatures:
         return ChannelFeatures(*(None if a is None else a[i].copy() for a in (self.hue, self.sat, self.lbp, self.hog)))
 
 
-def compute_features(frame: np.ndarray, boxes: np.ndarray, channels: tuple[str, ...], cfg: FeatureConfig,
-                     patch: tuple[int, int]) -> ChannelFeatures:
-    """Features of every box (N, 4 xyxy) in a BGR uint8 frame. Colour conversion is done on the
-    region the boxes cover only."""
+def _roi(frame: np.ndarray, boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The frame region the boxes cover (2 px margin), and the boxes in its coordinates. Windows
+    wholly outside the frame read its nearest border pixel."""
     H, W = frame.shape[:2]
     x1 = int(max(0, np.floor(boxes[:, 0].min()) - 2)); y1 = int(max(0, np.floor(boxes[:, 1].min()) - 2))
     x2 = int(min(W, np.ceil(boxes[:, 2].max()) + 2)); y2 = int(min(H, np.ceil(boxes[:, 3].max()) + 2))
-    if x2 <= x1 or y2 <= y1:  # every window outside the frame: read the nearest border
+    if x2 <= x1 or y2 <= y1:
         x1, y1 = min(max(0, x1), W - 1), min(max(0, y1), H - 1)
         x2, y2 = x1 + 1, y1 + 1
-    roi = frame[y1:y2, x1:x2]
-    local = boxes - np.array([x1, y1, x1, y1], np.float32)
+    return frame[y1:y2, x1:x2], boxes - np.array([x1, y1, x1, y1], np.float32)
+
+
+def compute_features(frame: np.ndarray, boxes: np.ndarray, channels: tuple[str, ...], cfg: FeatureConfig,
+                     patch: tuple[int, int], fast: bool = False) -> ChannelFeatures:
+    """Features of every box (N, 4 xyxy) in a BGR uint8 frame. Colour conversion is done on the
+    region the boxes cover only. ``fast`` uses the compiled kernels of ``features_fast`` for the
+    hue/saturation and LBP histograms (same results)."""
+    roi, local = _roi(frame, boxes)
     pw, ph = patch
+    if fast:
+        from tlr.tracking.features_fast import hsv_histograms_fast as hsv_hist, lbp_histograms_fast as lbp_hist
+    else:
+        hsv_hist, lbp_hist = hsv_histograms, lbp_histograms
     out = ChannelFeatures()
     if "hsv" in channels:
         hsv = cv2.cvtColor(roi, cv2.COLOR_BGR2HSV)
-        out.hue, out.sat = hsv_histograms(sample_patches(hsv, local, pw, ph, cv2.INTER_NEAREST), cfg)
+        out.hue, out.sat = hsv_hist(sample_patches(hsv, local, pw, ph, cv2.INTER_NEAREST), cfg)
     if "lbp" in channels or "hog" in channels:
         grey = sample_patches(cv2.cvtColor(roi, cv2.COLOR_BGR2GRAY), local, pw, ph)
         if "lbp" in channels:
-            out.lbp = lbp_histograms(grey, cfg)
+            out.lbp = lbp_hist(grey, cfg)
         if "hog" in channels:
-            out.hog = hog_histograms(grey, cfg)
+            out.hog = hog_histograms(grey, cfg)  # numpy: a numba version measured slower
     return out

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from tlr.tracking.features import UNIFORM_LUT, ChannelFeatures, FeatureConfig, hog_histograms, sample_patches
+from tlr.tracking.features import UNIFORM_LUT, FeatureConfig
 
 _LUT = UNIFORM_LUT.astype(np.int64)
 
@@ -67,28 +67,11 @@ def lbp_hist_kernel(grey, cells_x, cells_y, lut):
     return out
 
 
-def compute_features_fast(frame: np.ndarray, boxes: np.ndarray, channels: tuple[str, ...], cfg: FeatureConfig,
-                          patch: tuple[int, int]) -> ChannelFeatures:
-    """Same contract and results as ``features.compute_features``."""
-    import cv2
+def hsv_histograms_fast(hsv_patches: np.ndarray, cfg: FeatureConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Same contract and results as ``features.hsv_histograms``."""
+    return hsv_hist_kernel(hsv_patches, cfg.hue_bins, cfg.sat_bins)
 
-    H, W = frame.shape[:2]
-    x1 = int(max(0, np.floor(boxes[:, 0].min()) - 2)); y1 = int(max(0, np.floor(boxes[:, 1].min()) - 2))
-    x2 = int(min(W, np.ceil(boxes[:, 2].max()) + 2)); y2 = int(min(H, np.ceil(boxes[:, 3].max()) + 2))
-    if x2 <= x1 or y2 <= y1:
-        x1, y1 = min(max(0, x1), W - 1), min(max(0, y1), H - 1)
-        x2, y2 = x1 + 1, y1 + 1
-    roi = frame[y1:y2, x1:x2]
-    local = boxes - np.array([x1, y1, x1, y1], np.float32)
-    pw, ph = patch
-    out = ChannelFeatures()
-    if "hsv" in channels:
-        hsv = sample_patches(cv2.cvtColor(roi, cv2.COLOR_BGR2HSV), local, pw, ph, cv2.INTER_NEAREST)
-        out.hue, out.sat = hsv_hist_kernel(hsv, cfg.hue_bins, cfg.sat_bins)
-    if "lbp" in channels or "hog" in channels:
-        grey = sample_patches(cv2.cvtColor(roi, cv2.COLOR_BGR2GRAY), local, pw, ph)
-        if "lbp" in channels:
-            out.lbp = lbp_hist_kernel(grey, cfg.cells_x, cfg.cells_y, _LUT)
-        if "hog" in channels:
-            out.hog = hog_histograms(grey, cfg)  # numba measured slower than numpy here
-    return out
+
+def lbp_histograms_fast(grey_patches: np.ndarray, cfg: FeatureConfig) -> np.ndarray:
+    """Same contract and results as ``features.lbp_histograms``."""
+    return lbp_hist_kernel(grey_patches, cfg.cells_x, cfg.cells_y, _LUT)

@@ -101,10 +101,7 @@ class ICFT:
 
     # -- helpers -------------------------------------------------------------------------
     def _features(self, frame: np.ndarray, boxes: np.ndarray) -> ChannelFeatures:
-        if self.cfg.fast:
-            from tlr.tracking.features_fast import compute_features_fast
-            return compute_features_fast(frame, boxes, self.channels, self.cfg.features, self.patch)
-        return compute_features(frame, boxes, self.channels, self.cfg.features, self.patch)
+        return compute_features(frame, boxes, self.channels, self.cfg.features, self.patch, fast=self.cfg.fast)
 
     def _init_particles(self, cxcywh: np.ndarray, velocity: np.ndarray) -> None:
         c = self.cfg
