@@ -63,6 +63,12 @@ def test_flashing_yellow_is_one_state_not_a_flicker():
     assert all(fl and s is LightState.YELLOW for s, fl, _ in late)
 
 
+def test_blinking_green_is_never_flashing_green():
+    f = LightStateFilter()
+    out = feed(f, ([GREEN] * 15 + [OFF] * 15) * 4)
+    assert not any(fl for _, fl, _ in out)
+
+
 def test_slow_cycle_is_not_flashing():
     f = LightStateFilter()
     out = feed(f, [GREEN] * 90 + [OFF] * 90 + [GREEN] * 90)

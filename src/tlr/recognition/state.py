@@ -80,7 +80,10 @@ class LightStateFilter:
         if period <= 0 or not (c.flash_min_hz <= 1.0 / period <= c.flash_max_hz):
             return None
         lit_classes = [k for _, k in self._history if k != 3]
-        return int(np.bincount(lit_classes, minlength=3).argmax())
+        lit = int(np.bincount(lit_classes, minlength=3).argmax())
+        # only yellow and red are flashing signals; a green that blinks is not reported as such
+        # (and never as a flashing GREEN: a stale permissive colour is the worst error)
+        return lit if lit in (0, 1) else None
 
     # -- the update ----------------------------------------------------------------------
     def update(self, t: float, probs: np.ndarray | None, seen_confidence: float = 1.0
