@@ -10,7 +10,7 @@ tracking:
 buffer:
   match_distance: 1.0      # box heights
   confirm_hits: 2          # the paper: a new light enters tracking when the next detection confirms it
-  max_misses: 3            # detections in a row without the light before it leaves
+  max_misses: 2            # detections in a row without the light before it leaves
 mser:
   enabled: false           # measured in benchmarks/results/mser_correction.md
 state:

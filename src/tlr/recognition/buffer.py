@@ -20,7 +20,8 @@ from tlr.boxes import centre_distance
 class BufferConfig:
     match_distance: float = 1.0     # centre distance, in box heights (the larger box), to count as the same light
     confirm_hits: int = 2           # detections in a row before a candidate is tracked (the paper: 2)
-    max_misses: int = 3             # detections in a row without the target before it leaves
+    max_misses: int = 2             # detections in a row without the target before it leaves
+                                    # (2 measured better than 3 on udacity_site and synthetic drives)
     min_score: float = 0.0          # detections below this score are ignored by the buffer
 
 
