@@ -150,6 +150,18 @@ class Pipeline:
                     raise TlrError(f"{what}: nothing arrived for {self.cfg.timeout_s:.0f} s")
         return END
 
+    def _timed_frames(self, source: FrameSource, summary: RunSummary):
+        """The source's frames until it ends or the pipeline stops, timing each read."""
+        it = iter(source)
+        while not self.stop.is_set():
+            t0 = time.perf_counter()
+            item = next(it, None)
+            if item is None:
+                return
+            summary.times["reading"].add(time.perf_counter() - t0)
+            summary.frames_read += 1
+            yield item
+
     def _guard(self, fn, name: str):
         def run():
             try:
@@ -176,14 +188,7 @@ class Pipeline:
             def reading():
                 start = time.monotonic()
                 try:
-                    it = iter(source)
-                    while not self.stop.is_set():
-                        t0 = time.perf_counter()
-                        item = next(it, None)
-                        if item is None:
-                            break
-                        summary.times["reading"].add(time.perf_counter() - t0)
-                        summary.frames_read += 1
+                    for item in self._timed_frames(source, summary):
                         slot.put(item)
                         if pace > 0:  # offer frames at the source's rate, as a camera would
                             wait = start + (item[0] + 1) / pace - time.monotonic()
@@ -240,14 +245,7 @@ class Pipeline:
 
             def reading():
                 try:
-                    it = iter(source)
-                    while not self.stop.is_set():
-                        t0 = time.perf_counter()
-                        item = next(it, None)
-                        if item is None:
-                            break
-                        summary.times["reading"].add(time.perf_counter() - t0)
-                        summary.frames_read += 1
+                    for item in self._timed_frames(source, summary):
                         if item[0] % every == 0 and not self._put(det_q, item):
                             return
                         if not self._put(track_q, item):
