@@ -4,7 +4,6 @@ import time
 import numpy as np
 import pytest
 
-from tlr.errors import TlrError
 from tlr.eval.pipeline import evaluate_pipeline
 from tlr.io.sources import FolderSource, open_source
 from tlr.pipeline.config import PipelineConfig
@@ -97,7 +96,7 @@ def test_flashing_yellow_is_reported_as_flashing(flashing_clip):
 
 def test_run_writes_all_outputs_or_none(synth_clip, tmp_path):
     folder, samples = synth_clip
-    r = run_pipeline(str(folder / "frames"), tmp_path / "ok", detector=OracleDetector(samples))
+    run_pipeline(str(folder / "frames"), tmp_path / "ok", detector=OracleDetector(samples))
     for name in ("lights.jsonl", "tracks.mot.txt", "annotated.mp4", "summary.json"):
         assert (tmp_path / "ok" / name).stat().st_size > 0
     assert len((tmp_path / "ok" / "lights.jsonl").read_text().splitlines()) == 45

@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from tlr.datasets._common import checked_box, number, require_file
+from tlr.datasets._common import checked_box, number
 from tlr.datasets.sample import Sample, SampleBuilder
 from tlr.errors import TlrError
 from tlr.io.files import IMAGE_SUFFIXES, image_size, write_text

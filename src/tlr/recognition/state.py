@@ -122,18 +122,16 @@ class LightStateFilter:
             if best != cur and self.probs[best] - self.probs[cur] > c.switch_margin:
                 self._pending_frames = self._pending_frames + 1 if self._pending == best else 1
                 self._pending = best
-                need = c.switch_frames
+                target, need = _CLASS_STATE[best], c.switch_frames
                 if self.state in (LightState.RED, LightState.RED_YELLOW) and best == 1:
                     # 3. yellow after red: physically implausible alone (red is followed by
                     #    green or red+yellow), so it needs more evidence or means red+yellow
                     if c.yellow_after_red == "hold_red":
                         need = 3 * c.switch_frames
                     elif c.yellow_after_red == "red_yellow":
-                        if self._pending_frames >= need:
-                            self.state = LightState.RED_YELLOW
-                        need = 10 ** 9
+                        target = LightState.RED_YELLOW
                 if self._pending_frames >= need:
-                    self.state = _CLASS_STATE[best]
+                    self.state = target
                     self._pending, self._pending_frames = None, 0
             else:
                 self._pending, self._pending_frames = None, 0

@@ -172,8 +172,8 @@ def render(world: World, t: float, background: np.ndarray, *, min_box_px: float,
     frame = cv2.warpAffine(background, M, (W, H), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT)
 
     items = [(l.z - cam_z, "light", l) for l in world.lights]
-    items += [(d.z - (cam_z if not d.moving else 0.0) + (0.0 if not d.moving else 0.3 * math.sin(t * 0.5)), "dist", d)
-              for d in world.distractors]
+    # a moving distractor (a car ahead) keeps its distance, give or take; a fixed one is approached
+    items += [(d.z + 0.3 * math.sin(t * 0.5) if d.moving else d.z - cam_z, "dist", d) for d in world.distractors]
     items.sort(key=lambda it: -it[0])
     gt = GroundTruth([], [], [], [], [])
     for zr, kind, obj in items:
