@@ -22,7 +22,7 @@ def test_deterministic_for_a_seed():
 def test_lit_lamp_has_the_state_colour():
     for state, channel in ((LightState.RED, 2), (LightState.GREEN, 1)):
         layers = render_head(HeadStyle(glow=0.0), state, 60)
-        x1, y1, x2, y2 = (int(v) for v in layers.housing)
+        x1, y1, x2, y2 = (int(v) for v in layers.box)
         third = (y2 - y1) // 3
         region = layers.colour[y1:y1 + third] if state is LightState.RED else layers.colour[y2 - third:y2]
         assert region[..., channel].max() > 200
@@ -32,8 +32,18 @@ def test_lit_lamp_has_the_state_colour():
 
 def test_head_size_matches_request():
     for h in (4, 20, 150):
-        x1, y1, x2, y2 = render_head(HeadStyle(), LightState.RED, h).housing
+        x1, y1, x2, y2 = render_head(HeadStyle(), LightState.RED, h).box
         assert y2 - y1 == pytest.approx(h, rel=0.1, abs=1.0)
+
+
+def test_box_covers_the_back_plate():
+    """Real datasets box the whole head; the synthetic box must take in the back plate too."""
+    for plate in (False, True):
+        layers = render_head(HeadStyle(plate=plate, glow=0.0), LightState.OFF, 80)
+        x1, y1, x2, y2 = layers.box
+        opaque = np.argwhere(layers.alpha > 0.5)
+        (oy1, ox1), (oy2, ox2) = opaque.min(0), opaque.max(0) + 1
+        assert (x1, y1, x2, y2) == pytest.approx((ox1, oy1, ox2, oy2), abs=1.5)
 
 
 def test_sequence_tracks_states_and_flashing():

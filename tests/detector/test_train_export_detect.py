@@ -110,3 +110,23 @@ def test_ddp_two_cpu_processes(trained, tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
     import torch
     assert torch.load(tmp_path / "ddp" / "last.pt", weights_only=False)["step"] == 3
+
+
+def test_fine_tuning_starts_from_a_checkpoints_weights(trained, tmp_path):
+    import torch
+    src = trained / "run" / "last.pt"
+    cfg = tmp_path / "ft.yaml"
+    text = CONFIG.format(steps=2, out=tmp_path / "ft", val=trained / "val" / "labels.csv")
+    # lr 0: the weights must stay exactly the source's EMA weights (only BN statistics move)
+    cfg.write_text(text.replace("warmup_steps: 2,", f"warmup_steps: 2, lr: 0.0, init_from: {src},"))
+    r = tlr("train", "--config", str(cfg))
+    assert r.returncode == 0, r.stderr
+    before = torch.load(src, weights_only=False)["model"]
+    ck = torch.load(tmp_path / "ft" / "last.pt", weights_only=False)
+    assert ck["step"] == 2
+    conv = [k for k in before if before[k].ndim == 4]
+    assert conv and all(torch.equal(before[k], ck["model"][k]) for k in conv)
+    # a checkpoint of another width does not fit: one line, exit 2
+    cfg.write_text(text.replace("width: 0.25", "width: 0.5").replace("warmup_steps: 2,", f"warmup_steps: 2, init_from: {src},"))
+    r = tlr("train", "--config", str(cfg))
+    assert r.returncode == 2 and "does not fit" in r.stderr and r.stderr.count("\n") == 1, r.stderr

@@ -18,6 +18,14 @@ def test_candidate_enters_only_when_the_next_detection_confirms_it():
     assert d2.new == [0]
 
 
+def test_new_target_comes_with_the_box_and_frame_it_confirmed():
+    b = InterFrameBuffer(BufferConfig(confirm_hits=2))
+    b.step(BOX, np.array([0.9]), {}, frame_index=3)
+    d = b.step(BOX + 2, np.array([0.9]), {}, frame_index=6)
+    (prev, frame), = d.new_from
+    assert frame == 3 and np.allclose(prev, BOX[0])
+
+
 def test_single_detection_false_positive_is_dropped():
     b = InterFrameBuffer()
     b.step(BOX, np.array([0.9]), {})

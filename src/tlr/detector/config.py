@@ -89,6 +89,7 @@ class TrainConfig:
     workers: int = 1
     threads: int = 0                   # torch intra-op threads, 0 = library default
     out: str = "runs/detector"
+    init_from: str = ""                # checkpoint whose (EMA) weights start this run: fine-tuning with a fresh optimiser and schedule
     val_labels: tuple[str, ...] = ()
     val_split: str | None = "val"
     val_every: int = 1                 # epochs

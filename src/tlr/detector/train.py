@@ -135,6 +135,16 @@ def train(exp: DetectorExperiment, *, resume: bool = False, max_steps: int | Non
         model.load_state_dict(ck["raw_model"]); ema.load_state_dict(ck["model"])
         optimizer.load_state_dict(ck["optimizer"]); step = ck["step"]
         log.info("resumed from %s at step %d", last, step)
+    elif tc.init_from:
+        path = Path(tc.init_from)
+        if not path.is_file():
+            raise TlrError(f"train.init_from: checkpoint not found: {path}")
+        ck = torch.load(path, map_location=device, weights_only=False)
+        try:
+            model.load_state_dict(ck["model"]); ema.load_state_dict(ck["model"])
+        except (KeyError, RuntimeError) as e:
+            raise TlrError(f"train.init_from: {path} does not fit this model config ({str(e).splitlines()[0]})") from None
+        log.info("initialised from %s (its step %d); fresh optimiser and schedule", path, ck.get("step", -1))
     net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
 
     def lr_at(s: int) -> float:  # linear warm-up, then cosine to 5 %

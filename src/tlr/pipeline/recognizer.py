@@ -49,10 +49,14 @@ class Recognizer:
         while len(self.history) > HISTORY_FRAMES:
             self.history.popitem(last=False)
 
-    def apply_detection(self, det_index: int, dets: Detections, index: int, frame: np.ndarray) -> None:
+    def apply_detection(self, det_index: int, dets: Detections, index: int, frame: np.ndarray,
+                        det_frame: np.ndarray | None = None) -> None:
         """Step 2: a detection computed on frame ``det_index`` reaches frame ``index``. Targets are
         compared where they were on ``det_index``; corrections are moved by each target's motion
-        since then."""
+        since then. ``det_frame`` (the pixels of frame ``det_index``, when it is older than
+        ``frame``) is where appearance is read from: a new target's template and a correction's
+        features come from the frame its box was found on. A new target starts moving at the
+        velocity between the candidate box it confirmed and its box, extrapolated to ``index``."""
         if det_index > index:
             raise TlrError(f"detection of frame {det_index} applied at earlier frame {index}")
         # the targets where they were on the detection's frame (or the last processed frame
@@ -62,7 +66,9 @@ class Recognizer:
         alive = set(self.tracker.ids)  # an earlier detection of this round may have ended some
         then = {t: b for t, b in then.items() if t in alive}
         now = self.history.get(index, {})
-        decision = self.buffer.step(dets.xyxy, dets.score, then)
+        late = det_frame is not None and det_index < index and det_frame.shape == frame.shape
+        seen = det_frame if late else frame
+        decision = self.buffer.step(dets.xyxy, dets.score, then, det_index)
         probs = dets.data.get("class_probs")
         for tid, di in decision.corrections:
             box = dets.xyxy[di].copy()
@@ -70,21 +76,30 @@ class Recognizer:
                 shift = xyxy_to_cxcywh(now[tid][None])[0, :2] - xyxy_to_cxcywh(then[tid][None])[0, :2]
                 box += np.array([shift[0], shift[1], shift[0], shift[1]], np.float32)
             if box[2] - box[0] >= 1 and box[3] - box[1] >= 1:
-                self.tracker.correct(tid, frame, self._clip(box, frame))
+                if late:
+                    self.tracker.correct(tid, seen, self._clip(dets.xyxy[di], seen), at=self._clip(box, frame))
+                else:
+                    self.tracker.correct(tid, frame, self._clip(box, frame))
             if probs is not None:
                 self.det_probs[tid] = probs[di]
         for tid in decision.gone:
             self.tracker.remove(tid)
             for d in (self.filters, self.det_probs, self.first_frame):
                 d.pop(tid, None)
-        for di in decision.new:
+        for di, (prev_box, prev_frame) in zip(decision.new, decision.new_from):
             box = dets.xyxy[di]
             if self.cfg.mser.enabled:
-                box = mser_correct(frame, box, self.cfg.mser)
-            box = self._clip(box, frame)
+                box = mser_correct(seen, box, self.cfg.mser)
+            box = self._clip(box, seen)
             if max(box[2] - box[0], box[3] - box[1]) < self.cfg.tracking.min_box_px or box[2] <= box[0] or box[3] <= box[1]:
                 continue
-            tid = self.tracker.add(frame, box)
+            v = np.zeros(2, np.float32)
+            if 0 <= prev_frame < det_index:
+                v = (xyxy_to_cxcywh(box[None])[0, :2] - xyxy_to_cxcywh(prev_box[None])[0, :2]) / (det_index - prev_frame)
+            at = self._clip(box + np.tile(v * (index - det_index), 2), frame)
+            if at[2] - at[0] < 1 or at[3] - at[1] < 1:
+                continue
+            tid = self.tracker.add(seen, box, at=at, velocity=(float(v[0]), float(v[1])))
             self.filters[tid] = LightStateFilter(self.cfg.state)
             self.first_frame[tid] = index
             if probs is not None:

@@ -208,11 +208,12 @@ class Pipeline:
                     dets = self.detector(frame)
                     summary.times["detection"].add(time.perf_counter() - t0)
                     summary.detections += 1
-                    det_results.put((i, dets))
+                    det_results.put((i, dets, frame))
                     last = i
 
             def tracking():
                 last = -1
+                pending: list = []
                 try:
                     while not self.stop.is_set():
                         item = slot.newer_than(last, self.stop, cfg.timeout_s)
@@ -223,11 +224,12 @@ class Pipeline:
                         rec.track(i, frame)
                         while True:  # every detection finished so far, in frame order
                             try:
-                                k, dets = det_results.get_nowait()
+                                pending.append(det_results.get_nowait())
                             except queue.Empty:
                                 break
-                            if k <= i:
-                                rec.apply_detection(k, dets, i, frame)
+                        while pending and pending[0][0] <= i:  # one on a frame still ahead waits for it
+                            k, dets, det_frame = pending.pop(0)
+                            rec.apply_detection(k, dets, i, frame, det_frame)
                         lights = rec.output(i, t, frame)
                         summary.times["tracking"].add(time.perf_counter() - t0)
                         if not self._put(out_q, FrameResult(i, t, lights, frame if self.keep_frames else None)):

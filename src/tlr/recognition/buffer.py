@@ -31,6 +31,7 @@ class BufferDecision:
 
     corrections: list[tuple[int, int]] = field(default_factory=list)   # (track id, detection index)
     new: list[int] = field(default_factory=list)                      # detections that enter tracking now
+    new_from: list[tuple[np.ndarray, int]] = field(default_factory=list)  # per new: (previous box, its frame)
     gone: list[int] = field(default_factory=list)                     # track ids that leave tracking
 
 
@@ -62,11 +63,14 @@ class InterFrameBuffer:
         self.cfg = config
         self._candidates = np.zeros((0, 4), np.float32)
         self._hits = np.zeros(0, np.int64)
+        self._frames = np.zeros(0, np.int64)
         self._misses: dict[int, int] = {}
 
-    def step(self, detections: np.ndarray, scores: np.ndarray, tracks: dict[int, np.ndarray]) -> BufferDecision:
-        """One detection round: ``detections`` (N, 4) computed on some frame, ``tracks`` the
-        targets' boxes on that same frame (id -> (4,))."""
+    def step(self, detections: np.ndarray, scores: np.ndarray, tracks: dict[int, np.ndarray],
+             frame_index: int = 0) -> BufferDecision:
+        """One detection round: ``detections`` (N, 4) computed on frame ``frame_index``,
+        ``tracks`` the targets' boxes on that same frame (id -> (4,)). A new target comes with
+        the candidate box that it confirmed and that box's frame (its motion so far)."""
         c = self.cfg
         keep = np.nonzero(np.asarray(scores) >= c.min_score)[0]
         dets = np.asarray(detections, np.float32).reshape(-1, 4)[keep]
@@ -75,12 +79,13 @@ class InterFrameBuffer:
         track_boxes = np.asarray([tracks[t] for t in ids], np.float32).reshape(-1, 4)
         # 1. detections near a target correct it
         matched_dets = set()
+        confirmed = set()
         for ti, di in _match(track_boxes, dets, c.match_distance):
             out.corrections.append((ids[ti], int(keep[di])))
             matched_dets.add(di)
+            confirmed.add(ids[ti])
             self._misses[ids[ti]] = 0
         # 2. targets no detection confirmed: count a miss, leave after max_misses
-        confirmed = {ids[ti] for ti, _ in _match(track_boxes, dets, c.match_distance)}
         for t in ids:
             if t not in confirmed:
                 self._misses[t] = self._misses.get(t, 0) + 1
@@ -94,12 +99,17 @@ class InterFrameBuffer:
         rest = [di for di in range(len(dets)) if di not in matched_dets]
         rest_boxes = dets[rest]
         hits = np.ones(len(rest), np.int64)
+        prev = {}
         for ci, ri in _match(self._candidates, rest_boxes, c.match_distance):
             hits[ri] = self._hits[ci] + 1
+            prev[ri] = (self._candidates[ci].copy(), int(self._frames[ci]))
         enter = hits >= c.confirm_hits
-        out.new = [int(keep[rest[i]]) for i in np.nonzero(enter)[0]]
+        for i in np.nonzero(enter)[0]:
+            out.new.append(int(keep[rest[i]]))
+            out.new_from.append(prev.get(int(i), (rest_boxes[i].copy(), frame_index)))
         self._candidates = rest_boxes[~enter]
         self._hits = hits[~enter]
+        self._frames = np.full(len(self._candidates), frame_index, np.int64)
         return out
 
     def forget(self, track_id: int) -> None:

@@ -57,12 +57,13 @@ class HeadStyle:
 @dataclass
 class HeadLayers:
     """Premultiplied colour (h, w, 3) float32, alpha (h, w) float32, additive glow (h, w, 3) float32,
-    and the housing's box (x1, y1, x2, y2) inside the patch."""
+    and the head's box (x1, y1, x2, y2) inside the patch: the housing plus its back plate where it
+    has one, the outer extent that annotators of real datasets (DTLD, Bosch, LISA) draw."""
 
     colour: np.ndarray
     alpha: np.ndarray
     glow: np.ndarray
-    housing: tuple[float, float, float, float]
+    box: tuple[float, float, float, float]
 
 
 @functools.lru_cache(maxsize=512)
@@ -121,22 +122,23 @@ def _render_base(style: HeadStyle, lit: frozenset[str], unit: int) -> HeadLayers
         if style.visors:
             cv2.ellipse(colour, (cx, cy - radius // 4), (radius + max(1, unit // 12), radius), 0, 180, 360,
                         (10, 10, 10), max(1, unit // 10), cv2.LINE_AA)
-    return HeadLayers(colour, alpha, glow, (float(x0), float(y0), float(x0 + w), float(y0 + h)))
+    p = pad_plate
+    return HeadLayers(colour, alpha, glow, (float(x0 - p), float(y0 - p), float(x0 + w + p), float(y0 + h + p)))
 
 
 def render_head(style: HeadStyle, state: LightState, height_px: float) -> HeadLayers:
-    """Render a head whose housing's long side is ``height_px``, resized from a
+    """Render a head whose box's long side is ``height_px``, resized from a
     large rendering with area interpolation. Premultiplies colour by alpha."""
     lit = frozenset(LIT.get(state, set()) & set(style.lamp_colours()))
     unit = 24 if height_px < 80 else 56
     base = _render_base(style, lit, unit)
-    colour, alpha, glow, (x1, y1, x2, y2) = base.colour, base.alpha, base.glow, base.housing
+    colour, alpha, glow, (x1, y1, x2, y2) = base.colour, base.alpha, base.glow, base.box
     if not style.vertical:
         colour, alpha, glow = (np.ascontiguousarray(np.rot90(a, -1)) for a in (colour, alpha, glow))
         H = base.alpha.shape[0]
         x1, y1, x2, y2 = H - y2, x1, H - y1, x2
-    housing_long = (y2 - y1) if style.vertical else (x2 - x1)
-    s = max(height_px, 1.0) / housing_long
+    box_long = (y2 - y1) if style.vertical else (x2 - x1)
+    s = max(height_px, 1.0) / box_long
     H0, W0 = alpha.shape
     Hn, Wn = max(1, round(H0 * s)), max(1, round(W0 * s))
     interp = cv2.INTER_AREA if s < 1 else cv2.INTER_LINEAR
@@ -149,7 +151,7 @@ def render_head(style: HeadStyle, state: LightState, height_px: float) -> HeadLa
 
 def composite(frame: np.ndarray, layers: HeadLayers, x: float, y: float) -> tuple[float, float, float, float] | None:
     """Blend a head into ``frame`` (float32 BGR, modified in place) with the patch's top-left at
-    (x, y). Returns the housing box in frame pixels (unclipped), or None when nothing is visible."""
+    (x, y). Returns the head's box in frame pixels (unclipped), or None when nothing is visible."""
     H, W = frame.shape[:2]
     ph, pw = layers.alpha.shape
     xi, yi = int(round(x)), int(round(y))
@@ -162,5 +164,5 @@ def composite(frame: np.ndarray, layers: HeadLayers, x: float, y: float) -> tupl
     roi = frame[fy1:fy2, fx1:fx2]
     roi *= 1.0 - a
     roi += layers.colour[py1:py2, px1:px2] + layers.glow[py1:py2, px1:px2]
-    hx1, hy1, hx2, hy2 = layers.housing
+    hx1, hy1, hx2, hy2 = layers.box
     return (xi + hx1, yi + hy1, xi + hx2, yi + hy2)

@@ -202,7 +202,7 @@ def render(world: World, t: float, background: np.ndarray, *, min_box_px: float,
             box = crops.paste(frame, light, state, u, v, long_px)
         else:
             layers = render_head(light.style, state, long_px)
-            hx1, hy1, hx2, hy2 = layers.housing
+            hx1, hy1, hx2, hy2 = layers.box
             box = composite(frame, layers, u - (hx1 + hx2) / 2, v - (hy1 + hy2) / 2)
         if box is None:
             continue

@@ -84,7 +84,10 @@ class ICFT:
     """One target's particle filter. ``rng`` supplies all randomness."""
 
     def __init__(self, frame: np.ndarray, box: np.ndarray, *, config: ICFTConfig = ICFTConfig(),
-                 rng: np.random.Generator):
+                 rng: np.random.Generator, at: np.ndarray | None = None, velocity: tuple[float, float] = (0.0, 0.0)):
+        """The template comes from ``box`` in ``frame``; the particles start at ``at`` (default
+        ``box``: elsewhere when the box was found on an older frame) moving by ``velocity``
+        (x, y pixels per frame)."""
         config.validate()
         frame = _as_bgr(frame)
         self.cfg, self.rng = config, rng
@@ -94,7 +97,11 @@ class ICFT:
         cx, cy, w, h = xyxy_to_cxcywh(box[None])[0]
         self.patch = patch_shape(config.features, w, h)
         self.template = self._features(frame, box[None].astype(np.float32)).take(0)
-        self._init_particles(np.array([cx, cy, w, h]), velocity=np.zeros(5))
+        if at is not None:
+            cx, cy, w, h = xyxy_to_cxcywh(check_box(at, frame.shape, 1.0)[None])[0]
+        v = np.zeros(5)
+        v[pf.X], v[pf.Y] = velocity
+        self._init_particles(np.array([cx, cy, w, h]), velocity=v)
         self.estimate = self.s1[0].copy()
         self.confidence = 1.0
         self.lost = False
@@ -167,15 +174,19 @@ class ICFT:
         self.s1[:, pf.A] = np.maximum(self.s1[:, pf.A], 0.2)
         return self.box, self.confidence
 
-    def correct(self, frame: np.ndarray, box: np.ndarray) -> None:
+    def correct(self, frame: np.ndarray, box: np.ndarray, at: np.ndarray | None = None) -> None:
         """Re-centre on a detection: particles around ``box`` keeping the current velocity, and the
-        template blended towards the detection's features (a light changes colour)."""
+        template blended towards the detection's features (a light changes colour).
+
+        ``at`` (xyxy), when given, is where the particles go instead of ``box``: for a detection
+        computed on an earlier ``frame``, the features come from the pixels the detector saw and
+        the particles from the box moved by the target's motion since."""
         frame = _as_bgr(frame)
         box = check_box(box, frame.shape, 1.0)
         velocity = (self.s1 - self.s2).mean(0)
         velocity[[pf.H, pf.W, pf.A]] = 0.0
-        cx, cy, w, h = xyxy_to_cxcywh(box[None])[0]
         new = self._features(frame, box[None].astype(np.float32)).take(0)
+        cx, cy, w, h = xyxy_to_cxcywh((box if at is None else check_box(at, frame.shape, 1.0))[None])[0]
         r = self.cfg.template_rate
         for name in ("hue", "sat", "lbp", "hog"):
             old, fresh = getattr(self.template, name), getattr(new, name)

@@ -37,10 +37,11 @@ class MultiTracker:
     def ids(self) -> list[int]:
         return list(self._filters)
 
-    def add(self, frame: np.ndarray, box: np.ndarray) -> int:
-        """Start tracking ``box`` (xyxy) in ``frame``; returns its new id."""
+    def add(self, frame: np.ndarray, box: np.ndarray, **start) -> int:
+        """Start tracking ``box`` (xyxy) in ``frame``; returns its new id. ``start`` (``at``,
+        ``velocity``) goes to the filter: where its particles start and how they move."""
         rng = np.random.default_rng(self._seeds.spawn(1)[0])
-        f = self._filter_cls(frame, box, config=self.config, rng=rng)
+        f = self._filter_cls(frame, box, config=self.config, rng=rng, **start)
         tid = self._next_id
         self._next_id += 1
         self._filters[tid] = f
@@ -61,10 +62,11 @@ class MultiTracker:
                           data={"age": np.asarray([self._age[t] for t in ids], np.int64),
                                 "lost": np.asarray([self._filters[t].lost for t in ids], bool)})
 
-    def correct(self, track_id: int, frame: np.ndarray, box: np.ndarray) -> None:
+    def correct(self, track_id: int, frame: np.ndarray, box: np.ndarray, at: np.ndarray | None = None) -> None:
+        """Re-centre ``track_id`` on ``box`` detected in ``frame`` (particles at ``at`` if given)."""
         if track_id not in self._filters:
             raise TlrError(f"no target with track id {track_id}")
-        self._filters[track_id].correct(frame, box)
+        self._filters[track_id].correct(frame, box, at)
 
     def remove(self, track_id: int) -> None:
         self._filters.pop(track_id, None)

@@ -1,0 +1,41 @@
+"""The tracking thread's logic on hand-made frames: a late detection (computed on an older frame)
+must start its target from the pixels it was found on, then catch up with the light."""
+
+import numpy as np
+
+from tlr.pipeline.config import PipelineConfig
+from tlr.pipeline.recognizer import Recognizer
+from tlr.types import Detections, LightState
+
+
+def frame_with_light(x: int) -> np.ndarray:
+    """A grey street with one dark housing whose top lamp is lit red, at column ``x``."""
+    f = np.full((240, 320, 3), 110, np.uint8)
+    f[100:130, x:x + 12] = (25, 25, 25)
+    f[102:111, x + 2:x + 10] = (40, 40, 250)
+    return f
+
+
+def det(x: int) -> Detections:
+    box = np.array([[x - 1, 99, x + 13, 131]], np.float32)
+    return Detections(box, score=np.array([0.9]), data={"class_probs": np.array([[0.9, 0.05, 0.03, 0.02]], np.float32)})
+
+
+def test_late_detection_catches_up_with_the_light():
+    rec = Recognizer(PipelineConfig(seed=0))
+    xs = [100 + 4 * i for i in range(12)]    # 4 px a frame to the right
+    frames = [frame_with_light(x) for x in xs]
+    for i in range(7):
+        rec.track(i, frames[i])
+        if i == 1:  # the first sighting: a candidate
+            rec.apply_detection(0, det(xs[0]), 1, frames[1], frames[0])
+    # the confirming detection, computed on frame 3, arrives when the tracker is at frame 6
+    rec.apply_detection(3, det(xs[3]), 6, frames[6], frames[3])
+    for i in range(6, 12):
+        if i > 6:
+            rec.track(i, frames[i])
+        out = rec.output(i, i / 30, frames[i])
+        assert len(out) == 1
+        cx = (out.xyxy[0, 0] + out.xyxy[0, 2]) / 2
+        assert abs(cx - (xs[i] + 6)) < 3, (i, out.xyxy[0])   # on the light now, not where it was
+    assert out.state[0] == LightState.RED
