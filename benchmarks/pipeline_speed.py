@@ -1,8 +1,8 @@
 """Whole-system numbers (the paper's Table 6) on this CPU: live mode vs the detector-only
 baseline, on ../shared/data/udacity_site and on synthetic 1280x720 sequences; the paper's t-test
-over sequences; and resident memory over a long run.
+over sequences. (Resident memory over a long run: benchmarks/memory_long_run.py.)
 
-    python benchmarks/pipeline_speed.py [--memory-frames 20000]
+    python benchmarks/pipeline_speed.py
 
 Writes benchmarks/results/pipeline.{md,json} and pipeline_threads.png.
 """
@@ -56,7 +56,6 @@ class Cycling(FolderSource):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--memory-frames", type=int, default=20000)
     ap.add_argument("--synth-frames", type=int, default=300)
     args = ap.parse_args()
     cfg = PipelineConfig()
@@ -80,17 +79,6 @@ def main():
     for key in ("fps", "precision", "recall"):
         base = float(np.mean([v["detector-only"][key] for v in results.values()]))
         tests[key] = t_test([v["live"][key] for v in results.values()], base)
-    mem = []
-    if args.memory_frames:
-        src = Cycling(seqs[-1][2], args.memory_frames)
-        marks = []
-
-        def on_result(r):
-            if r.index % 1000 == 0:
-                marks.append((r.index, rss_mb()))
-        s = Pipeline(cfg, det, live=False).run(src, on_result)
-        mem = marks
-        print(f"memory over {s.frames_processed} frames: " + ", ".join(f"{i}:{m:.0f}MB" for i, m in marks[:: max(1, len(marks) // 8)]))
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     lines = ["# Whole pipeline (paper Table 6) on this CPU", "", f"Machine: {describe()}",
              "Command: `python benchmarks/pipeline_speed.py`", "",
@@ -107,14 +95,11 @@ def main():
               "detector-only mean:", "", "| metric | live mean | mu0 (detector-only) | S | T | t_0.95(n-1) | reject H0 |", "|---|---|---|---|---|---|---|"]
     for k, t in tests.items():
         lines.append(f"| {k} | {t['mean']:.3f} | {t['mu0']:.3f} | {t['S']:.3f} | {t['T']:.2f} | {t['critical']:.3f} | {t['reject_h0']} |")
-    if mem:
-        lines += ["", f"Resident memory over a {args.memory_frames}-frame every-frame run (1280x720, frames cycled): "
-                  + ", ".join(f"frame {i}: {m:.0f} MB" for i, m in mem[:: max(1, len(mem) // 10)])
-                  + f"; peak resident memory of the whole benchmark process {peak:.0f} MB."]
+    lines += ["", f"Peak resident memory of the benchmark process: {peak:.0f} MB (a 100,000-frame run: memory.md)."]
     out = ROOT / "benchmarks" / "results"
     (out / "pipeline.md").write_text("\n".join(lines) + "\n")
     (out / "pipeline.json").write_text(json.dumps({"machine": describe(), "results": results, "t_tests": tests,
-                                                   "memory_mb": mem, "peak_rss_mb": peak}, indent=1, default=str))
+                                                   "peak_rss_mb": peak}, indent=1, default=str))
     first = next(iter(results.values()))
     save_thread_plot({m: first[m] for m in ("live", "detector-only")}, out / "pipeline_threads.png")
     print(f"wrote {out / 'pipeline.md'}")

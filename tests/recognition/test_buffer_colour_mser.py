@@ -1,3 +1,4 @@
+import cv2
 import numpy as np
 
 from tlr.boxes import iou_matrix
@@ -71,3 +72,16 @@ def test_mser_tightens_a_loose_box_on_a_dark_housing():
     assert iou_matrix(fixed[None], truth[None])[0, 0] > iou_matrix(loose[None], truth[None])[0, 0]
     tiny = np.array([10, 10, 13, 14], np.float32)
     assert np.array_equal(mser_correct(frame, tiny, MserConfig(enabled=True)), tiny)
+
+
+def test_detector_outweighs_an_orange_looking_red_lamp():
+    """A red lamp that the camera renders orange (udacity_site's) has a yellow hue; the detector,
+    which saw the whole head, says red, and is the cue that measured right (colour_cues.md)."""
+    frame = np.full((120, 120, 3), 120, np.uint8)
+    frame[30:90, 50:70] = 25
+    cv2.circle(frame, (60, 40), 7, (0, 150, 255), -1)   # BGR orange: hue ~ 17, a "yellow" vote
+    box = np.array([50, 30, 70, 90], np.float32)
+    hue_only = light_colour(frame, box, None)
+    assert int(np.argmax(hue_only)) == 1
+    p = light_colour(frame, box, np.array([0.8, 0.15, 0.03, 0.02]))
+    assert int(np.argmax(p)) == 0, p

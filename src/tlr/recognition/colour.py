@@ -5,7 +5,14 @@ Lit pixels are the brightest, reasonably saturated pixels of the box. Their hues
 (H < 12 or H > 160 in OpenCV's 0..179), yellow (12..35) and green (40..100, which includes the
 blue-green of LED lamps). Where the housing is vertical (taller than wide) the lit pixels' mean
 height says top (red), middle (yellow) or bottom (green); horizontal heads read left to right.
-The three cues are multiplied as independent probabilities (each smoothed so none can veto).
+The three cues are multiplied as independent probabilities (each smoothed so none can veto),
+each raised to its weight. The weights are measured (``benchmarks/colour_cues.py``): frame by
+frame the detector's classifier is right on 0.995 of matched DTLD val lights and 0.950 of
+synthetic ones, the hue cue alone on 0.071 and 0.665 (DTLD's lit lamps look pale, too little
+saturated for it), and every product that gives hue or position a full weight is worse than the
+detector alone. So the detector decides, hue at a quarter weight breaks its near-ties, and the
+position cue is off by default (it misreads 2- and 4-lamp heads); without detector
+probabilities (another detector) hue decides alone.
 """
 
 from __future__ import annotations
@@ -25,8 +32,8 @@ class ColourConfig:
     min_saturation: int = 60       # S of a lit pixel
     top_fraction: float = 0.25     # lit pixels = this brightest fraction among candidates
     min_lit_fraction: float = 0.02 # below this share of lit pixels in the box, the light looks off
-    hue_weight: float = 1.0        # exponents of the three cues in the product
-    position_weight: float = 0.5
+    hue_weight: float = 0.25       # exponents of the three cues in the product
+    position_weight: float = 0.0   # (measured: benchmarks/results/colour_cues.md)
     detector_weight: float = 1.0
     floor: float = 0.05            # every cue's probability is mixed with this much uniform
 
