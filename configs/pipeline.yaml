@@ -13,6 +13,17 @@ buffer:
   max_misses: 2            # detections in a row without the light before it leaves
 mser:
   enabled: false           # measured in benchmarks/results/mser_correction.md
+roi:                       # the detector on a window around each tracked light, every frame
+  enabled: true
+  size: 96                 # window side in network pixels (multiple of 32)
+  context: 3.0             # window side >= this many times the light's long side
+  max_targets: 16
+  min_iou: 0.3
+  score_threshold: null    # null = the model's operating point
+colour:
+  hue_weight: 0.25         # cue exponents, measured in benchmarks/results/colour_cues.md
+  position_weight: 0.0
+  detector_weight: 1.0
 state:
   hold_s: 1.0
   green_hold_s: 0.3

@@ -39,3 +39,35 @@ def test_late_detection_catches_up_with_the_light():
         cx = (out.xyxy[0, 0] + out.xyxy[0, 2]) / 2
         assert abs(cx - (xs[i] + 6)) < 3, (i, out.xyxy[0])   # on the light now, not where it was
     assert out.state[0] == LightState.RED
+
+
+class FakeWindows:
+    """Stands in for DetectorRuntime.detect_rois: finds the light wherever it is in ``frame``."""
+
+    def __init__(self, where):
+        self.where, self.calls = where, []
+
+    def __call__(self, frame, boxes, **kw):
+        self.calls.append(len(boxes))
+        x = self.where()
+        return [det(x) for _ in boxes]
+
+
+def test_windows_refine_targets_between_detections():
+    xs = [100 + 5 * i for i in range(8)]
+    frames = [frame_with_light(x) for x in xs]
+    now = [0]
+    windows = FakeWindows(lambda: xs[now[0]])
+    rec = Recognizer(PipelineConfig(seed=0), roi_detector=windows)
+    for i in range(8):
+        now[0] = i
+        rec.track(i, frames[i])
+        if i in (0, 1):  # two detections: the light enters tracking on frame 1
+            rec.apply_detection(i, det(xs[i]), i, frames[i])
+        rec.refine(i, frames[i])
+        out = rec.output(i, i / 30, frames[i])
+        if i >= 1:
+            assert len(out) == 1
+            assert abs((out.xyxy[0, 0] + out.xyxy[0, 2]) / 2 - (xs[i] + 6)) < 1.0
+    # no window on frames 0 (nothing tracked) and 1 (just detected); one target on each later frame
+    assert windows.calls == [1] * 6

@@ -43,9 +43,11 @@ def load_checkpoint(path: str | Path) -> tuple[Detector, DetectorExperiment, dic
 
 def export_onnx(checkpoint: str | Path, out: str | Path, *, check: bool = True, opset: int = 17,
                 input_size: tuple[int, int] | None = None, score_threshold: float | None = None) -> dict:
-    """Export the EMA weights to ONNX (fixed input size), write metadata, and check that ONNX
-    Runtime reproduces PyTorch's outputs on a random and a real-looking input. ``input_size``
-    (w, h) overrides the trained input size (the network is fully convolutional)."""
+    """Export the EMA weights to ONNX, write metadata, and check that ONNX Runtime reproduces
+    PyTorch's outputs on a random and a real-looking input. ``input_size`` (w, h) overrides the
+    trained input size (the network is fully convolutional). Batch, height and width are dynamic
+    axes (any multiple of 32): the runtime fixes the frame input to the metadata's size and also
+    runs small windows around tracked lights (``DetectorRuntime.detect_rois``)."""
     import dataclasses
 
     import onnx
@@ -63,7 +65,8 @@ def export_onnx(checkpoint: str | Path, out: str | Path, *, check: bool = True, 
     out = Path(out)
     with atomic_path(out) as tmp:
         torch.onnx.export(model, (x,), str(tmp), input_names=["image"], output_names=names, opset_version=opset,
-                          dynamo=False)
+                          dynamo=False, dynamic_axes={"image": {0: "batch", 2: "height", 3: "width"},
+                                                      **{n: {0: "batch", 1: f"{n}_h", 2: f"{n}_w"} for n in names}})
         proto = onnx.load(str(tmp))
         from tlr.config import to_dict
         meta = {"tlr_format": FORMAT, "tlr_input_size": [m.input_width, m.input_height],
@@ -76,21 +79,23 @@ def export_onnx(checkpoint: str | Path, out: str | Path, *, check: bool = True, 
         onnx.save(proto, str(tmp))
         report = {"max_abs_diff": None}
         if check:
-            report = check_parity(model, tmp)
+            report = check_parity(model, tmp, (m.input_width, m.input_height))
             if report["max_abs_diff"] > 1e-3 * max(1.0, report["max_abs_output"]):
                 raise TlrError(f"ONNX and PyTorch outputs differ by {report['max_abs_diff']:.2e}; export refused")
     return report
 
 
-def check_parity(model: Detector, onnx_path: Path) -> dict:
+def check_parity(model: Detector, onnx_path: Path, input_size: tuple[int, int]) -> dict:
+    """Largest difference between PyTorch and ONNX Runtime outputs at the input size and on a
+    batch of two 96x96 windows (the dynamic axes)."""
     import onnxruntime as ort
 
     sess = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
-    shape = sess.get_inputs()[0].shape
+    w, h = input_size
     rng = np.random.default_rng(0)
     worst, scale = 0.0, 0.0
-    for x in (rng.random((1, 3, shape[2], shape[3]), dtype=np.float32),
-              np.full((1, 3, shape[2], shape[3]), 0.45, np.float32)):
+    for x in (rng.random((1, 3, h, w), dtype=np.float32), np.full((1, 3, h, w), 0.45, np.float32),
+              rng.random((2, 3, 96, 96), dtype=np.float32)):
         with torch.no_grad():
             ref = [o.numpy() for o in model(torch.from_numpy(x))]
         got = sess.run(None, {"image": x})

@@ -50,6 +50,29 @@ class Letterbox:
         return out
 
 
+@dataclass(frozen=True)
+class Window:
+    """A square window of the frame, top-left (x0, y0), resized by ``scale`` to the network
+    input; parts outside the frame are grey 114, like the letterbox padding."""
+
+    x0: float
+    y0: float
+    scale: float
+    width: int        # original frame size
+    height: int
+
+    def apply(self, frame: np.ndarray, size: int) -> np.ndarray:
+        m = np.array([[self.scale, 0, -self.scale * self.x0], [0, self.scale, -self.scale * self.y0]], np.float64)
+        return cv2.warpAffine(frame, m, (size, size), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                              borderValue=(114, 114, 114))
+
+    def boxes_to_frame(self, boxes: np.ndarray) -> np.ndarray:
+        out = boxes / self.scale
+        out[:, [0, 2]] = (out[:, [0, 2]] + self.x0).clip(0, self.width)
+        out[:, [1, 3]] = (out[:, [1, 3]] + self.y0).clip(0, self.height)
+        return out
+
+
 def to_input_tensor(canvas_bgr: np.ndarray) -> np.ndarray:
     """(H, W, 3) BGR uint8 -> (1, 3, H, W) float32 RGB in [0, 1] (OpenCV's blobFromImage)."""
     return cv2.dnn.blobFromImage(canvas_bgr, 1.0 / 255.0, swapRB=True)
@@ -87,7 +110,7 @@ def decode(outputs: list[np.ndarray], strides: tuple[int, ...], score_threshold:
             np.concatenate(all_probs).astype(np.float32))
 
 
-def postprocess(outputs: list[np.ndarray], strides: tuple[int, ...], letterbox: Letterbox, *,
+def postprocess(outputs: list[np.ndarray], strides: tuple[int, ...], letterbox: Letterbox | Window, *,
                 score_threshold: float, nms_iou: float, max_detections: int) -> Detections:
     """Decode, class-agnostic NMS (one light, one box), map to frame pixels -> ``Detections``
     with ``state`` = most likely class and ``data["class_probs"]``."""

@@ -8,9 +8,10 @@ import json
 import logging
 from pathlib import Path
 
+import cv2
 import numpy as np
 
-from tlr.detector.postprocess import Letterbox, postprocess, to_input_tensor
+from tlr.detector.postprocess import Letterbox, Window, postprocess, to_input_tensor
 from tlr.errors import TlrError
 from tlr.types import Detections
 
@@ -59,6 +60,10 @@ class DetectorRuntime:
             raise TlrError(f"threads must be >= 1, got {threads}")
         meta, ort_sess = _read_onnx_metadata(path)
         self.path, self.meta = path, meta
+        dims = ort_sess.get_inputs()[0].shape
+        # windows around tracked lights need a model exported with dynamic axes (tlr export does)
+        self.roi_capable = not all(isinstance(d, int) for d in dims)
+        self._threads, self._roi = threads, None
         self.input_width, self.input_height = meta["tlr_input_size"]
         self.strides = tuple(meta["tlr_strides"])
         self.class_names = meta["tlr_class_names"]
@@ -81,15 +86,8 @@ class DetectorRuntime:
                 bf16 = backend != "openvino-fp32" and "BF16" in caps
                 cfg = {"INFERENCE_NUM_THREADS": threads, "INFERENCE_PRECISION_HINT": "bf16" if bf16 else "f32",
                        "PERFORMANCE_HINT": "LATENCY"}
-                # uint8 BGR NHWC in; conversion, BGR->RGB, /255 and NCHW inside the compiled graph
-                from openvino.preprocess import ColorFormat, PrePostProcessor
-                model = core.read_model(str(path))
-                ppp = PrePostProcessor(model)
-                ppp.input().tensor().set_element_type(ov.Type.u8).set_layout(ov.Layout("NHWC")) \
-                    .set_color_format(ColorFormat.BGR)
-                ppp.input().model().set_layout(ov.Layout("NCHW"))
-                ppp.input().preprocess().convert_element_type(ov.Type.f32).convert_color(ColorFormat.RGB).scale(255.0)
-                compiled = core.compile_model(ppp.build(), "CPU", cfg)
+                self._ov = (core, cfg)
+                compiled = self._compile_openvino(path, [1, 3, self.input_height, self.input_width])
                 self._uint8_input = True
                 self._request = compiled.create_infer_request()
                 self._outputs = compiled.outputs
@@ -102,8 +100,26 @@ class DetectorRuntime:
         opts.inter_op_num_threads = 1
         self._sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
         self._run = self._run_ort
+        self._ov = None
         self._uint8_input = False
         return "onnxruntime"
+
+    def _compile_openvino(self, path: Path, shape: list[int]):
+        """Compile for a fixed input shape (batch -1: any), with uint8 BGR NHWC in: conversion,
+        BGR->RGB, /255 and NCHW happen inside the compiled graph."""
+        import openvino as ov
+        from openvino.preprocess import ColorFormat, PrePostProcessor
+
+        core, cfg = self._ov
+        model = core.read_model(str(path))
+        if model.inputs[0].get_partial_shape().is_dynamic:
+            model.reshape({0: shape})
+        ppp = PrePostProcessor(model)
+        ppp.input().tensor().set_element_type(ov.Type.u8).set_layout(ov.Layout("NHWC")) \
+            .set_color_format(ColorFormat.BGR)
+        ppp.input().model().set_layout(ov.Layout("NCHW"))
+        ppp.input().preprocess().convert_element_type(ov.Type.f32).convert_color(ColorFormat.RGB).scale(255.0)
+        return core.compile_model(ppp.build(), "CPU", cfg)
 
     def _run_openvino(self, x: np.ndarray) -> list[np.ndarray]:
         res = self._request.infer({0: x})
@@ -127,3 +143,42 @@ class DetectorRuntime:
         return postprocess(outs, self.strides, lb,
                            score_threshold=self.score_threshold if score_threshold is None else score_threshold,
                            nms_iou=self.nms_iou, max_detections=self.max_detections)
+
+    def detect_rois(self, frame: np.ndarray, boxes: np.ndarray, *, size: int = 96, context: float = 3.0,
+                    score_threshold: float | None = None) -> list[Detections]:
+        """Detect inside a square window around each of ``boxes`` (xyxy, frame pixels): one batch
+        of ``size`` x ``size`` network inputs. A window is ``context`` times the box's long side,
+        and never smaller than ``size`` network pixels at the full frame's scale, so a small light
+        is seen at the scale the detector was trained for. Returns one ``Detections`` per box, in
+        frame pixels. Thread-safe against ``__call__`` (its own compiled model and request)."""
+        if not self.roi_capable:
+            raise TlrError(f"{self.path}: fixed input size; windows around tracks need a model exported "
+                           "with dynamic axes (re-export it with 'tlr export')")
+        if size % 32:
+            raise TlrError(f"window size must be a multiple of 32, got {size}")
+        boxes = np.asarray(boxes, np.float32).reshape(-1, 4)
+        if len(boxes) == 0:
+            return []
+        if frame.ndim == 2:
+            frame = np.repeat(frame[..., None], 3, axis=2)
+        H, W = frame.shape[:2]
+        full = Letterbox.fit(W, H, self.input_width, self.input_height).scale
+        windows, crops = [], []
+        for x1, y1, x2, y2 in boxes:
+            side = max(size / full, context * max(x2 - x1, y2 - y1))
+            win = Window((x1 + x2 - side) / 2, (y1 + y2 - side) / 2, size / side, W, H)
+            windows.append(win)
+            crops.append(win.apply(frame, size))
+        batch = np.stack(crops)
+        if self._ov is not None:
+            if self._roi is None or self._roi[0] != size:
+                compiled = self._compile_openvino(self.path, [-1, 3, size, size])
+                self._roi = (size, compiled.create_infer_request(), compiled.outputs)
+            _, request, outputs = self._roi
+            res = request.infer({0: batch})
+            outs = [res[o] for o in outputs]
+        else:
+            outs = self._sess.run(None, {"image": cv2.dnn.blobFromImages(list(batch), 1.0 / 255.0, swapRB=True)})
+        thr = self.score_threshold if score_threshold is None else score_threshold
+        return [postprocess([o[i] for o in outs], self.strides, win, score_threshold=thr, nms_iou=self.nms_iou,
+                            max_detections=self.max_detections) for i, win in enumerate(windows)]

@@ -20,11 +20,26 @@ class DetectorRunConfig:
 
 
 @dataclass(frozen=True)
+class RoiConfig:
+    """Refinement between full-frame detections (ours; production stacks detect in regions of
+    interest): every frame, the detector runs on a small window around each tracked light, and
+    a box it finds there re-centres the target. Lifetime stays with the inter-frame buffer."""
+
+    enabled: bool = True
+    size: int = 96                    # window side in network pixels (a multiple of 32)
+    context: float = 3.0              # window side >= this many times the light's long side
+    max_targets: int = 16             # per frame, the most confident targets get a window
+    min_iou: float = 0.3              # a window's box refines the target only if it overlaps it this much
+    score_threshold: float | None = None   # None = the model's operating point
+
+
+@dataclass(frozen=True)
 class PipelineConfig:
     detector: DetectorRunConfig = field(default_factory=DetectorRunConfig)
     tracking: ICFTConfig = field(default_factory=lambda: ICFTConfig(n_particles=60))
     buffer: BufferConfig = field(default_factory=BufferConfig)
     mser: MserConfig = field(default_factory=MserConfig)
+    roi: RoiConfig = field(default_factory=RoiConfig)
     colour: ColourConfig = field(default_factory=ColourConfig)
     state: StateConfig = field(default_factory=StateConfig)
     detect_every: int = 3             # every-frame mode: detect on every n-th frame, track all

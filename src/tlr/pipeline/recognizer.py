@@ -4,7 +4,8 @@ detections through the inter-frame buffer, correct and add targets, tell colour 
     rec = Recognizer(config)
     rec.track(i, frame)                       # 1. every target into frame i
     rec.apply_detection(k, dets, i, frame)    # 2. detections computed on frame k <= i
-    lights = rec.output(i, t, frame)          # 3. Detections with ids, states, confidences
+    rec.refine(i, frame)                      # 3. windows around the targets not just detected
+    lights = rec.output(i, t, frame)          # 4. Detections with ids, states, confidences
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from collections import OrderedDict
 
 import numpy as np
 
-from tlr.boxes import xyxy_to_cxcywh
+from tlr.boxes import iou_matrix, xyxy_to_cxcywh
 from tlr.errors import TlrError
 from tlr.pipeline.config import PipelineConfig
 from tlr.recognition.buffer import InterFrameBuffer
@@ -27,8 +28,13 @@ HISTORY_FRAMES = 120
 
 
 class Recognizer:
-    def __init__(self, config: PipelineConfig):
+    """``roi_detector(frame, boxes, size=, context=, score_threshold=) -> list[Detections]``
+    (``DetectorRuntime.detect_rois``) enables ``refine``; without it ``refine`` does nothing."""
+
+    def __init__(self, config: PipelineConfig, roi_detector=None):
         self.cfg = config
+        self.roi_detector = roi_detector if config.roi.enabled else None
+        self._fresh: set[int] = set()   # targets a detection of this very frame corrected or started
         self.tracker = MultiTracker(config=config.tracking, seed=config.seed)
         self.buffer = InterFrameBuffer(config.buffer)
         self.filters: dict[int, LightStateFilter] = {}
@@ -42,6 +48,7 @@ class Recognizer:
         """Step 1: propagate every target into frame ``index``."""
         self.current = self.tracker.update(frame)
         self.frame_index = index
+        self._fresh = set()
         self._remember(index)
 
     def _remember(self, index: int) -> None:
@@ -71,6 +78,8 @@ class Recognizer:
         decision = self.buffer.step(dets.xyxy, dets.score, then, det_index)
         probs = dets.data.get("class_probs")
         for tid, di in decision.corrections:
+            if det_index == index:
+                self._fresh.add(tid)
             box = dets.xyxy[di].copy()
             if tid in now and tid in then:
                 shift = xyxy_to_cxcywh(now[tid][None])[0, :2] - xyxy_to_cxcywh(then[tid][None])[0, :2]
@@ -100,10 +109,40 @@ class Recognizer:
             if at[2] - at[0] < 1 or at[3] - at[1] < 1:
                 continue
             tid = self.tracker.add(seen, box, at=at, velocity=(float(v[0]), float(v[1])))
+            if det_index == index:
+                self._fresh.add(tid)
             self.filters[tid] = LightStateFilter(self.cfg.state)
             self.first_frame[tid] = index
             if probs is not None:
                 self.det_probs[tid] = probs[di]
+        self.current = self.tracker.boxes()
+        self._remember(index)
+
+    def refine(self, index: int, frame: np.ndarray) -> None:
+        """Step 3: the detector on a window around each target that no detection of this frame
+        touched (the most confident ``roi.max_targets``); the best box overlapping the target
+        re-centres it and renews its class probabilities."""
+        if self.roi_detector is None or len(self.tracker) == 0:
+            return
+        rc = self.cfg.roi
+        cur = self.tracker.boxes()
+        todo = [k for k in np.argsort(-cur.score, kind="stable") if int(cur.track_id[k]) not in self._fresh][: rc.max_targets]
+        if not todo:
+            return
+        found = self.roi_detector(frame, cur.xyxy[todo], size=rc.size, context=rc.context,
+                                  score_threshold=rc.score_threshold)
+        for k, d in zip(todo, found):
+            if len(d) == 0:
+                continue
+            ious = iou_matrix(cur.xyxy[k][None], d.xyxy)[0]
+            j = int(np.argmax(ious))
+            if ious[j] < rc.min_iou:
+                continue
+            tid = int(cur.track_id[k])
+            self.tracker.correct(tid, frame, self._clip(d.xyxy[j], frame))
+            probs = d.data.get("class_probs")
+            if probs is not None:
+                self.det_probs[tid] = probs[j]
         self.current = self.tracker.boxes()
         self._remember(index)
 

@@ -177,7 +177,10 @@ class Pipeline:
         cfg = self.cfg
         summary = RunSummary(mode="detector-only" if self.detector_only else ("live" if self.live else "every-frame"))
         out_q: queue.Queue = queue.Queue(maxsize=cfg.queue_size * 4)
-        rec = Recognizer(cfg)
+        roi = getattr(self.detector, "detect_rois", None) if getattr(self.detector, "roi_capable", False) else None
+        if cfg.roi.enabled and roi is None and not self.detector_only:
+            log.info("detector cannot run windows around tracks (roi refinement off)")
+        rec = Recognizer(cfg, roi_detector=roi)
         every = 1 if self.detector_only else cfg.detect_every
         pace = (source.fps if self.source_fps is None else self.source_fps) if self.live else 0.0
 
@@ -230,6 +233,7 @@ class Pipeline:
                         while pending and pending[0][0] <= i:  # one on a frame still ahead waits for it
                             k, dets, det_frame = pending.pop(0)
                             rec.apply_detection(k, dets, i, frame, det_frame)
+                        rec.refine(i, frame)
                         lights = rec.output(i, t, frame)
                         summary.times["tracking"].add(time.perf_counter() - t0)
                         if not self._put(out_q, FrameResult(i, t, lights, frame if self.keep_frames else None)):
@@ -298,6 +302,7 @@ class Pipeline:
                             rec.track(i, frame)
                             if dets is not None:
                                 rec.apply_detection(i, dets, i, frame)
+                            rec.refine(i, frame)
                             lights = rec.output(i, t, frame)
                         summary.times["tracking"].add(time.perf_counter() - t0)
                         if not self._put(out_q, FrameResult(i, t, lights, frame if self.keep_frames else None)):

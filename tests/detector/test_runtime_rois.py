@@ -1,0 +1,55 @@
+"""Detection in windows around tracked lights (``DetectorRuntime.detect_rois``) with the shipped
+model: a drawn head is found from a window as from the whole frame, in frame pixels."""
+
+import numpy as np
+import pytest
+
+from tlr.boxes import iou_matrix
+from tlr.detector.postprocess import Window
+from tlr.detector.runtime import DEFAULT_MODEL, DetectorRuntime
+from tlr.errors import TlrError
+from tlr.synth.heads import HeadStyle, composite, render_head
+from tlr.types import LightState
+
+pytestmark = pytest.mark.skipif(not DEFAULT_MODEL.exists(), reason="no shipped model")
+
+
+def scene(height_px: float):
+    rng = np.random.default_rng(0)
+    frame = (rng.normal(110, 12, (720, 1280, 3))).clip(0, 255).astype(np.float32)
+    boxes = []
+    for x, state in ((300, LightState.RED), (900, LightState.GREEN)):
+        layers = render_head(HeadStyle(), state, height_px)
+        boxes.append(composite(frame, layers, x, 200))
+    return frame.clip(0, 255).astype(np.uint8), np.asarray(boxes, np.float32)
+
+
+def test_window_maps_back_to_frame_pixels():
+    frame = np.zeros((100, 200, 3), np.uint8)
+    frame[40:50, 175:185] = 255
+    win = Window(x0=170.0, y0=20.0, scale=2.0, width=200, height=100)
+    crop = win.apply(frame, 96)
+    ys, xs = np.nonzero(crop[..., 0] > 128)
+    back = win.boxes_to_frame(np.array([[xs.min(), ys.min(), xs.max() + 1, ys.max() + 1]], np.float32))
+    assert np.allclose(back, [[175, 40, 185, 50]], atol=1.0)
+    assert crop[0, 0, 0] == 0 and crop[0, 95, 0] == 114   # right of the frame: letterbox grey
+
+
+@pytest.mark.parametrize("backend", ["openvino", "onnxruntime"])
+def test_windows_find_the_lights_the_frame_detection_finds(backend):
+    det = DetectorRuntime(backend=backend, threads=1)
+    assert det.roi_capable
+    frame, truth = scene(28)
+    full = det(frame)
+    assert len(full) >= 2 and (iou_matrix(truth, full.xyxy).max(1) >= 0.5).all()
+    rough = truth + np.array([4, -3, 4, -3], np.float32)       # where a tracker might put them
+    found = det.detect_rois(frame, rough)
+    assert len(found) == 2
+    for t, d, state in zip(truth, found, (0, 2)):
+        assert len(d) >= 1
+        k = int(np.argmax(iou_matrix(t[None], d.xyxy)[0]))
+        assert iou_matrix(t[None], d.xyxy[k][None])[0, 0] >= 0.6
+        assert int(d.state[k]) == state
+    assert det.detect_rois(frame, np.zeros((0, 4))) == []
+    with pytest.raises(TlrError, match="multiple of 32"):
+        det.detect_rois(frame, rough, size=100)
