@@ -3,7 +3,7 @@ must start its target from the pixels it was found on, then catch up with the li
 
 import numpy as np
 
-from tlr.pipeline.config import PipelineConfig
+from tlr.pipeline.config import PipelineConfig, RoiConfig
 from tlr.pipeline.recognizer import Recognizer
 from tlr.types import Detections, LightState
 
@@ -71,3 +71,21 @@ def test_windows_refine_targets_between_detections():
             assert abs((out.xyxy[0, 0] + out.xyxy[0, 2]) / 2 - (xs[i] + 6)) < 1.0
     # no window on frames 0 (nothing tracked) and 1 (just detected); one target on each later frame
     assert windows.calls == [1] * 6
+
+
+def test_late_correction_moved_out_of_the_frame_is_skipped():
+    """A detection near the border, moved by the target's motion since its frame, can leave the
+    frame entirely: it must correct nothing (and raise nothing)."""
+    frames = [frame_with_light(2) for _ in range(6)]
+    rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)))
+    for i in range(2):
+        rec.track(i, frames[i])
+        rec.apply_detection(i, det(2), i, frames[i])
+    assert len(rec.tracker) == 1
+    for i in range(2, 6):
+        rec.track(i, frames[i])
+    (tid,) = rec.tracker.ids
+    rec.history[3][tid] = det(2).xyxy[0]                                  # where the detection saw it
+    rec.history[5][tid] = det(2).xyxy[0] - np.array([60, 0, 60, 0], np.float32)  # "moved" 60 px left since
+    rec.apply_detection(3, det(2), 5, frames[5], frames[3])
+    assert rec.tracker.ids == [tid]

@@ -84,11 +84,12 @@ class Recognizer:
             if tid in now and tid in then:
                 shift = xyxy_to_cxcywh(now[tid][None])[0, :2] - xyxy_to_cxcywh(then[tid][None])[0, :2]
                 box += np.array([shift[0], shift[1], shift[0], shift[1]], np.float32)
-            if box[2] - box[0] >= 1 and box[3] - box[1] >= 1:
+            at, found = self._clip(box, frame), self._clip(dets.xyxy[di], seen)
+            if _usable(at) and _usable(found):  # a box moved (or clipped) out of the frame corrects nothing
                 if late:
-                    self.tracker.correct(tid, seen, self._clip(dets.xyxy[di], seen), at=self._clip(box, frame))
+                    self.tracker.correct(tid, seen, found, at=at)
                 else:
-                    self.tracker.correct(tid, frame, self._clip(box, frame))
+                    self.tracker.correct(tid, frame, at)
             if probs is not None:
                 self.det_probs[tid] = probs[di]
         for tid in decision.gone:
@@ -106,7 +107,7 @@ class Recognizer:
             if 0 <= prev_frame < det_index:
                 v = (xyxy_to_cxcywh(box[None])[0, :2] - xyxy_to_cxcywh(prev_box[None])[0, :2]) / (det_index - prev_frame)
             at = self._clip(box + np.tile(v * (index - det_index), 2), frame)
-            if at[2] - at[0] < 1 or at[3] - at[1] < 1:
+            if not _usable(at):
                 continue
             tid = self.tracker.add(seen, box, at=at, velocity=(float(v[0]), float(v[1])))
             if det_index == index:
@@ -139,7 +140,10 @@ class Recognizer:
             if ious[j] < rc.min_iou:
                 continue
             tid = int(cur.track_id[k])
-            self.tracker.correct(tid, frame, self._clip(d.xyxy[j], frame))
+            box = self._clip(d.xyxy[j], frame)
+            if not _usable(box):
+                continue
+            self.tracker.correct(tid, frame, box)
             probs = d.data.get("class_probs")
             if probs is not None:
                 self.det_probs[tid] = probs[j]
@@ -170,6 +174,11 @@ class Recognizer:
         return Detections(cur.xyxy, score=np.asarray(conf, np.float32), state=np.asarray(states, np.int8),
                           track_id=cur.track_id, flashing=np.asarray(flashing, bool),
                           data={"age": np.asarray(ages, np.int64)})
+
+
+def _usable(box: np.ndarray) -> bool:
+    """At least a pixel wide and tall."""
+    return bool(box[2] - box[0] >= 1 and box[3] - box[1] >= 1)
 
 
 def detector_only_output(dets: Detections, frame: np.ndarray, config: PipelineConfig) -> Detections:
