@@ -31,6 +31,7 @@ class RoiConfig:
     max_targets: int = 16             # per frame, the most confident targets get a window
     min_iou: float = 0.3              # a window's box refines the target only if it overlaps it this much
     score_threshold: float | None = None   # None = the model's operating point
+    skip_when_behind: bool = True     # live mode: no windows on a frame when a newer one is already waiting
 
 
 @dataclass(frozen=True)

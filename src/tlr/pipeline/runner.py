@@ -92,6 +92,11 @@ class _Slot:
             self.item = item
             self.cond.notify_all()
 
+    def newest(self) -> int:
+        """Index of the newest frame offered so far (-1 before the first)."""
+        with self.cond:
+            return -1 if self.item is None else self.item[0]
+
     def close(self) -> None:
         with self.cond:
             self.eof = True
@@ -233,7 +238,8 @@ class Pipeline:
                         while pending and pending[0][0] <= i:  # one on a frame still ahead waits for it
                             k, dets, det_frame = pending.pop(0)
                             rec.apply_detection(k, dets, i, frame, det_frame)
-                        rec.refine(i, frame)
+                        if not (cfg.roi.skip_when_behind and slot.newest() > i):
+                            rec.refine(i, frame)   # windows only when the tracker keeps up
                         lights = rec.output(i, t, frame)
                         summary.times["tracking"].add(time.perf_counter() - t0)
                         if not self._put(out_q, FrameResult(i, t, lights, frame if self.keep_frames else None)):
