@@ -31,6 +31,8 @@ class RoiConfig:
     max_targets: int = 16             # per frame, the most confident targets get a window
     min_iou: float = 0.3              # a window's box refines the target only if it overlaps it this much
     score_threshold: float | None = None   # None = the model's operating point
+    update_classes: bool = False      # a window's class probabilities replace the target's (off: measured,
+                                      # the classifier calls a flashing lamp's dark phase lit, so flashing is lost)
     skip_when_behind: bool = True     # live mode: no windows on a frame when a newer one is already waiting
 
 

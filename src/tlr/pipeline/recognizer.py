@@ -145,7 +145,7 @@ class Recognizer:
                 continue
             self.tracker.correct(tid, frame, box)
             probs = d.data.get("class_probs")
-            if probs is not None:
+            if rc.update_classes and probs is not None:
                 self.det_probs[tid] = probs[j]
         self.current = self.tracker.boxes()
         self._remember(index)
