@@ -7,8 +7,8 @@ blue-green of LED lamps). Where the housing is vertical (taller than wide) the l
 height says top (red), middle (yellow) or bottom (green); horizontal heads read left to right.
 The three cues are multiplied as independent probabilities (each smoothed so none can veto),
 each raised to its weight. The weights are measured (``benchmarks/colour_cues.py``): frame by
-frame the detector's classifier is right on 0.995 of matched DTLD val lights and 0.950 of
-synthetic ones, the hue cue alone on 0.071 and 0.665 (DTLD's lit lamps look pale, too little
+frame the detector's classifier is right on 0.995 of matched DTLD val lights and 0.944 of
+synthetic ones, the hue cue alone on 0.057 and 0.595 (DTLD's lit lamps look pale, too little
 saturated for it), and every product that gives hue or position a full weight is worse than the
 detector alone. So the detector decides, hue at a quarter weight breaks its near-ties, and the
 position cue is off by default (it misreads 2- and 4-lamp heads); without detector
