@@ -122,7 +122,7 @@ class Recognizer:
     def refine(self, index: int, frame: np.ndarray) -> None:
         """Step 3: the detector on a window around each target that no detection of this frame
         touched (the most confident ``roi.max_targets``); the best box overlapping the target
-        re-centres it and renews its class probabilities."""
+        re-centres it (and, with ``roi.update_classes``, renews its class probabilities)."""
         if self.roi_detector is None or len(self.tracker) == 0:
             return
         rc = self.cfg.roi
