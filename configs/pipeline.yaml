@@ -30,5 +30,6 @@ state:
   hold_s: 1.0
   green_hold_s: 0.3
   yellow_after_red: hold_red
+  leave_green_prob: 0.6     # GREEN is left on one clear frame (entering GREEN keeps the hysteresis)
 detect_every: 3            # every-frame mode
 min_track_confidence: 0.5

@@ -25,6 +25,17 @@ def test_switch_after_consistent_evidence():
     assert out[-1][0] is LightState.YELLOW and out[9][0] is LightState.GREEN
 
 
+def test_green_is_left_on_the_first_clear_frame_but_entered_with_hysteresis():
+    f = LightStateFilter()
+    out = feed(f, [GREEN] * 10 + [YELLOW])
+    assert out[-1][0] is LightState.YELLOW          # leaving GREEN: one clear frame
+    f = LightStateFilter()
+    out = feed(f, [RED] * 10 + [GREEN])
+    assert out[-1][0] is LightState.RED             # entering GREEN: hysteresis
+    f = LightStateFilter(StateConfig(leave_green_prob=1.1))
+    assert feed(f, [GREEN] * 10 + [YELLOW])[-1][0] is LightState.GREEN   # the rule off
+
+
 def test_green_is_never_held_stale():
     c = StateConfig(green_hold_s=0.3, hold_s=1.0)
     f = LightStateFilter(c)

@@ -33,6 +33,9 @@ class StateConfig:
     flash_max_hz: float = 2.5
     flash_min_cycles: int = 2        # full dark-lit cycles needed in the window
     min_confidence: float = 0.35     # below this, the reported state is UNKNOWN
+    leave_green_prob: float = 0.6    # a GREEN switches at once on one frame whose most likely class is
+                                     # another at this probability (leaving GREEN is the safe direction);
+                                     # 1.0 or more: the usual hysteresis
 
     def validate(self) -> None:
         if self.yellow_after_red not in ("hold_red", "red_yellow", "allow"):
@@ -113,7 +116,12 @@ class LightStateFilter:
             conf = float(min(1.0, self.probs[lit] + self.probs[3])) * seen_confidence
             return self.state, True, conf
         self.flashing = False
-        # 2. hysteresis on the smoothed probabilities
+        # 2. leaving GREEN needs one clear frame: a stale permissive colour is the worst error
+        obs = int(np.argmax(probs))
+        if self.state is LightState.GREEN and obs != 2 and probs[obs] >= c.leave_green_prob:
+            self.state, self.probs = _CLASS_STATE[obs], probs.copy()
+            self._pending, self._pending_frames = None, 0
+        # 3. hysteresis on the smoothed probabilities
         best = int(np.argmax(self.probs))
         if self.state is LightState.UNKNOWN:
             self.state = _CLASS_STATE[best]
@@ -124,7 +132,7 @@ class LightStateFilter:
                 self._pending = best
                 target, need = _CLASS_STATE[best], c.switch_frames
                 if self.state in (LightState.RED, LightState.RED_YELLOW) and best == 1:
-                    # 3. yellow after red: physically implausible alone (red is followed by
+                    # 4. yellow after red: physically implausible alone (red is followed by
                     #    green or red+yellow), so it needs more evidence or means red+yellow
                     if c.yellow_after_red == "hold_red":
                         need = 3 * c.switch_frames
