@@ -63,7 +63,7 @@ class DetectorRuntime:
         dims = ort_sess.get_inputs()[0].shape
         # windows around tracked lights need a model exported with dynamic axes (tlr export does)
         self.roi_capable = not all(isinstance(d, int) for d in dims)
-        self._threads, self._roi = threads, None
+        self._roi = None   # (size, infer request, outputs) of the windows model, compiled on first use
         self.input_width, self.input_height = meta["tlr_input_size"]
         self.strides = tuple(meta["tlr_strides"])
         self.class_names = meta["tlr_class_names"]
