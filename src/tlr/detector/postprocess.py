@@ -44,10 +44,7 @@ class Letterbox:
         return canvas
 
     def boxes_to_frame(self, boxes: np.ndarray) -> np.ndarray:
-        out = boxes / self.scale
-        out[:, [0, 2]] = out[:, [0, 2]].clip(0, self.width)
-        out[:, [1, 3]] = out[:, [1, 3]].clip(0, self.height)
-        return out
+        return _to_frame(boxes, self.scale, 0.0, 0.0, self.width, self.height)
 
 
 @dataclass(frozen=True)
@@ -67,10 +64,15 @@ class Window:
                               borderValue=(114, 114, 114))
 
     def boxes_to_frame(self, boxes: np.ndarray) -> np.ndarray:
-        out = boxes / self.scale
-        out[:, [0, 2]] = (out[:, [0, 2]] + self.x0).clip(0, self.width)
-        out[:, [1, 3]] = (out[:, [1, 3]] + self.y0).clip(0, self.height)
-        return out
+        return _to_frame(boxes, self.scale, self.x0, self.y0, self.width, self.height)
+
+
+def _to_frame(boxes: np.ndarray, scale: float, x0: float, y0: float, width: int, height: int) -> np.ndarray:
+    """Network-input boxes -> frame pixels: undo the scale, add the window's origin, clip."""
+    out = boxes / scale
+    out[:, [0, 2]] = (out[:, [0, 2]] + x0).clip(0, width)
+    out[:, [1, 3]] = (out[:, [1, 3]] + y0).clip(0, height)
+    return out
 
 
 def to_input_tensor(canvas_bgr: np.ndarray) -> np.ndarray:
