@@ -31,5 +31,5 @@ state:
   green_hold_s: 0.3
   yellow_after_red: hold_red
   leave_green_prob: 0.6     # GREEN is left on one clear frame (entering GREEN keeps the hysteresis)
-detect_every: 3            # every-frame mode
+detect_every: 3            # every-frame: detect every 3rd frame; live: the newest frame after every 3 tracked
 min_track_confidence: 0.5

@@ -2,8 +2,10 @@
 
 * **reading** reads the source; in *live* mode it offers only the newest frame (older ones are
   dropped, as in a car), paced at ``source_fps``; in *every-frame* mode it feeds bounded queues.
-* **detection** runs the CNN: live, always on the newest frame; every-frame, on every
-  ``detect_every``-th frame, running ahead of the tracker. Results are stamped with their frame.
+* **detection** runs the CNN: live, on the newest frame once the tracker has processed
+  ``detect_every`` frames since the detector's last one (1: a loop on the newest frame, as in the
+  paper); every-frame, on every ``detect_every``-th frame, running ahead of the tracker. Results
+  are stamped with their frame.
 * **tracking** owns the ``Recognizer``: propagates every target on each frame it takes, applies
   each detection (reconciled with the targets' state on the detection's frame), and emits the
   lights of the frame.
@@ -192,6 +194,12 @@ class Pipeline:
         if self.live:
             slot = _Slot()
             det_results: queue.Queue = queue.Queue()
+            # the detector takes the newest frame once the tracker has processed `gap` frames
+            # since its last one, so the two threads share the cores instead of racing for them
+            gap = cfg.detect_every
+            turn = threading.Condition()
+            tracked = [gap]           # frames tracked since the detector last took one
+            tracking_done = threading.Event()
 
             def reading():
                 start = time.monotonic()
@@ -208,6 +216,12 @@ class Pipeline:
             def detection():
                 last = -1
                 while not self.stop.is_set():
+                    with turn:  # the detector yields the cores until the tracker has moved on
+                        while tracked[0] < gap and not (self.stop.is_set() or tracking_done.is_set()):
+                            turn.wait(POLL_S)
+                        tracked[0] = 0
+                    if tracking_done.is_set():
+                        return
                     item = slot.newer_than(last, self.stop, cfg.timeout_s)
                     if item is None:
                         return
@@ -242,10 +256,14 @@ class Pipeline:
                             rec.refine(i, frame)   # windows only when the tracker keeps up
                         lights = rec.output(i, t, frame)
                         summary.times["tracking"].add(time.perf_counter() - t0)
+                        with turn:
+                            tracked[0] += 1
+                            turn.notify_all()
                         if not self._put(out_q, FrameResult(i, t, lights, frame if self.keep_frames else None)):
                             return
                         last = i
                 finally:
+                    tracking_done.set()
                     self._put(out_q, END)
 
             threads = [self._guard(reading, "reading"), self._guard(detection, "detection"), self._guard(tracking, "tracking")]
