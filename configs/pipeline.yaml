@@ -20,7 +20,8 @@ roi:                       # the detector on a window around each tracked light,
   max_targets: 16
   min_iou: 0.3
   score_threshold: null    # null = the model's operating point
-  update_classes: false    # a window's classes replace the target's (off: flashing measured worse)
+  update_classes: true     # a window's classes replace the target's ...
+  class_min_prob: 0.9      # ... when its best class is this sure (0.8: flashing lost)
   skip_when_behind: true   # live mode: no windows on a frame when a newer one is already waiting
 colour:
   hue_weight: 0.25         # cue exponents, measured in benchmarks/results/colour_cues.md

@@ -16,9 +16,9 @@ def frame_with_light(x: int) -> np.ndarray:
     return f
 
 
-def det(x: int) -> Detections:
+def det(x: int, probs=(0.9, 0.05, 0.03, 0.02)) -> Detections:
     box = np.array([[x - 1, 99, x + 13, 131]], np.float32)
-    return Detections(box, score=np.array([0.9]), data={"class_probs": np.array([[0.9, 0.05, 0.03, 0.02]], np.float32)})
+    return Detections(box, score=np.array([0.9]), data={"class_probs": np.array([probs], np.float32)})
 
 
 def test_late_detection_catches_up_with_the_light():
@@ -44,13 +44,13 @@ def test_late_detection_catches_up_with_the_light():
 class FakeWindows:
     """Stands in for DetectorRuntime.detect_rois: finds the light wherever it is in ``frame``."""
 
-    def __init__(self, where):
-        self.where, self.calls = where, []
+    def __init__(self, where, probs=(0.9, 0.05, 0.03, 0.02)):
+        self.where, self.calls, self.probs = where, [], probs
 
     def __call__(self, frame, boxes, **kw):
         self.calls.append(len(boxes))
         x = self.where()
-        return [det(x) for _ in boxes]
+        return [det(x, self.probs) for _ in boxes]
 
 
 def test_windows_refine_targets_between_detections():
@@ -71,6 +71,21 @@ def test_windows_refine_targets_between_detections():
             assert abs((out.xyxy[0, 0] + out.xyxy[0, 2]) / 2 - (xs[i] + 6)) < 1.0
     # no window on frames 0 (nothing tracked) and 1 (just detected); one target on each later frame
     assert windows.calls == [1] * 6
+
+
+def test_only_a_confident_window_class_renews_the_targets_class():
+    """Windows renew a target's class probabilities only when their class is clear (the
+    classifier is unsure on a flashing lamp's dark phase, and such views must not replace it)."""
+    frames = [frame_with_light(100) for _ in range(4)]
+    for probs, renewed in (((0.02, 0.95, 0.02, 0.01), True), ((0.3, 0.6, 0.05, 0.05), False)):
+        rec = Recognizer(PipelineConfig(seed=0), roi_detector=FakeWindows(lambda: 100, probs))
+        for i in range(4):
+            rec.track(i, frames[i])
+            if i in (0, 1):
+                rec.apply_detection(i, det(100), i, frames[i])
+            rec.refine(i, frames[i])
+        (tid,) = rec.tracker.ids
+        assert np.allclose(rec.det_probs[tid], probs if renewed else (0.9, 0.05, 0.03, 0.02))
 
 
 def test_late_correction_moved_out_of_the_frame_is_skipped():

@@ -90,3 +90,14 @@ def test_confidence_in_range():
     f = LightStateFilter()
     for s, _, c in feed(f, [RED] * 5 + [None] * 3 + [GREEN] * 5):
         assert 0.0 <= c <= 1.0
+
+
+def test_first_sighting_reports_its_colour_and_weak_evidence_is_unknown():
+    """The first observation replaces the uniform prior, and UNKNOWN comes from weak colour
+    evidence, not from the tracker's confidence (which only scales the reported confidence)."""
+    f = LightStateFilter()
+    st, _, conf = f.update(0.0, np.array([0.05, 0.5, 0.25, 0.2]), seen_confidence=0.8)
+    assert st is LightState.YELLOW and abs(conf - 0.4) < 1e-6
+    g = LightStateFilter()
+    st, _, _ = g.update(0.0, np.array([0.3, 0.25, 0.25, 0.2]), seen_confidence=1.0)
+    assert st is LightState.UNKNOWN

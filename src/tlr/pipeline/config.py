@@ -31,8 +31,10 @@ class RoiConfig:
     max_targets: int = 16             # per frame, the most confident targets get a window
     min_iou: float = 0.3              # a window's box refines the target only if it overlaps it this much
     score_threshold: float | None = None   # None = the model's operating point
-    update_classes: bool = False      # a window's class probabilities replace the target's (off: measured,
-                                      # the classifier calls a flashing lamp's dark phase lit, so flashing is lost)
+    update_classes: bool = True       # a window's class probabilities replace the target's ...
+    class_min_prob: float = 0.9       # ... only when its most likely class has this probability (measured:
+                                      # the classifier is unsure on a flashing lamp's dark phase; at 0.8
+                                      # those views got through and flashing was lost)
     skip_when_behind: bool = True     # live mode: no windows on a frame when a newer one is already waiting
 
 

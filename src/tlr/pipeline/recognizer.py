@@ -145,7 +145,7 @@ class Recognizer:
                 continue
             self.tracker.correct(tid, frame, box)
             probs = d.data.get("class_probs")
-            if rc.update_classes and probs is not None:
+            if rc.update_classes and probs is not None and float(probs[j].max()) >= rc.class_min_prob:
                 self.det_probs[tid] = probs[j]
         self.current = self.tracker.boxes()
         self._remember(index)

@@ -32,7 +32,7 @@ class StateConfig:
     flash_min_hz: float = 0.4        # lit/dark alternation frequency band reported as flashing
     flash_max_hz: float = 2.5
     flash_min_cycles: int = 2        # full dark-lit cycles needed in the window
-    min_confidence: float = 0.35     # below this, the reported state is UNKNOWN
+    min_confidence: float = 0.35     # the state's smoothed probability below this: UNKNOWN
     leave_green_prob: float = 0.6    # a GREEN switches at once on one frame whose most likely class is
                                      # another at this probability (leaving GREEN is the safe direction);
                                      # 1.0 or more: the usual hysteresis
@@ -105,8 +105,10 @@ class LightStateFilter:
             conf = self._state_probability() * (1 - gap / limit) if self.state is not LightState.UNKNOWN else 0.0
             return self.state, self.flashing, conf
         probs = np.asarray(probs, np.float64)
+        # the first observation after none (or after the hold ran out) replaces the uniform prior
+        fresh = self.state is LightState.UNKNOWN and (self._last_seen is None or t - self._last_seen > c.hold_s)
         self._last_seen = t
-        self.probs = (1 - c.smoothing) * self.probs + c.smoothing * probs
+        self.probs = probs.copy() if fresh else (1 - c.smoothing) * self.probs + c.smoothing * probs
         self._history.append((t, int(np.argmax(probs))))
         # 1. flashing: a lamp alternating lit/dark is one state, not a flicker of states
         lit = self._flash(t)
@@ -143,8 +145,11 @@ class LightStateFilter:
                     self._pending, self._pending_frames = None, 0
             else:
                 self._pending, self._pending_frames = None, 0
-        conf = self._state_probability() * seen_confidence
-        if conf < c.min_confidence:
+        # UNKNOWN when the colour evidence is weak; the tracker's confidence already decided
+        # that the light is seen, so it scales the reported confidence but does not count twice
+        p = self._state_probability()
+        conf = p * seen_confidence
+        if p < c.min_confidence:
             return LightState.UNKNOWN, False, conf
         return self.state, False, conf
 
