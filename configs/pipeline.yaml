@@ -32,5 +32,6 @@ state:
   green_hold_s: 0.3
   yellow_after_red: hold_red
   leave_green_prob: 0.6     # GREEN is left on one clear frame (entering GREEN keeps the hysteresis)
-detect_every: 3            # every-frame: detect every 3rd frame; live: the newest frame after every 3 tracked
+detect_every: 3            # every-frame mode: detect every 3rd frame
+live_detect_every: 4       # live mode: detect the newest frame after every 4 frames tracked
 min_track_confidence: 0.5

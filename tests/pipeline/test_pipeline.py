@@ -63,11 +63,11 @@ def test_live_mode_drops_frames_but_finishes(synth_clip):
 
 
 def test_live_detector_waits_for_the_tracker(synth_clip):
-    """Live mode: the detector takes a frame only after every `detect_every` frames tracked, so a
-    fast detector does not take the cores from the tracker."""
+    """Live mode: the detector takes a frame only after every `live_detect_every` frames tracked,
+    so a fast detector does not take the cores from the tracker."""
     folder, samples = synth_clip
     det = OracleDetector(samples)
-    out, s = collect(Pipeline(PipelineConfig(detect_every=3), det, live=True, source_fps=20),
+    out, s = collect(Pipeline(PipelineConfig(live_detect_every=3), det, live=True, source_fps=20),
                      FolderSource(folder / "frames"))
     assert s.frames_processed >= 9 and s.detections == det.calls
     assert s.detections <= s.frames_processed // 3 + 1

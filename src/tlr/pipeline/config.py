@@ -47,8 +47,9 @@ class PipelineConfig:
     roi: RoiConfig = field(default_factory=RoiConfig)
     colour: ColourConfig = field(default_factory=ColourConfig)
     state: StateConfig = field(default_factory=StateConfig)
-    detect_every: int = 3             # every-frame: detect on every n-th frame, track all; live: detect the
-                                      # newest frame after every n frames tracked (1 = a detector that never waits)
+    detect_every: int = 3             # every-frame mode: detect on every n-th frame, track all
+    live_detect_every: int = 4        # live mode: detect the newest frame after every n frames tracked
+                                      # (1 = a detector that never waits, the paper's loop)
     min_track_confidence: float = 0.5 # a target whose filter confidence drops below is "not seen" this frame
     queue_size: int = 8               # bounded queues between threads
     timeout_s: float = 10.0           # a thread waiting this long for its input fails the run

@@ -3,8 +3,8 @@
 * **reading** reads the source; in *live* mode it offers only the newest frame (older ones are
   dropped, as in a car), paced at ``source_fps``; in *every-frame* mode it feeds bounded queues.
 * **detection** runs the CNN: live, on the newest frame once the tracker has processed
-  ``detect_every`` frames since the detector's last one (1: a loop on the newest frame, as in the
-  paper); every-frame, on every ``detect_every``-th frame, running ahead of the tracker. Results
+  ``live_detect_every`` frames since the detector's last one (1: a loop on the newest frame, as in
+  the paper); every-frame, on every ``detect_every``-th frame, running ahead of the tracker. Results
   are stamped with their frame.
 * **tracking** owns the ``Recognizer``: propagates every target on each frame it takes, applies
   each detection (reconciled with the targets' state on the detection's frame), and emits the
@@ -131,6 +131,8 @@ class Pipeline:
                  detector_only: bool = False, keep_frames: bool = False, source_fps: float | None = None):
         if config.detect_every < 1:
             raise TlrError(f"detect_every must be >= 1, got {config.detect_every}")
+        if config.live_detect_every < 1:
+            raise TlrError(f"live_detect_every must be >= 1, got {config.live_detect_every}")
         self.cfg, self.detector, self.live = config, detector, live
         self.detector_only, self.keep_frames, self.source_fps = detector_only, keep_frames, source_fps
         self.stop = threading.Event()
@@ -196,7 +198,7 @@ class Pipeline:
             det_results: queue.Queue = queue.Queue()
             # the detector takes the newest frame once the tracker has processed `gap` frames
             # since its last one, so the two threads share the cores instead of racing for them
-            gap = cfg.detect_every
+            gap = cfg.live_detect_every
             turn = threading.Condition()
             tracked = [gap]           # frames tracked since the detector last took one
             tracking_done = threading.Event()
