@@ -1,8 +1,7 @@
-# Third stage of the shipped detector: starts from the weights of `tlr train --config configs/detector_finetune.yaml`
+# A third stage, tried and not shipped: starts from the weights of `tlr train --config configs/detector_finetune.yaml`
 # (runs/detector_ft/last.pt) with a fresh cosine schedule, new synthetic stills (seed 2) and scale jitter up to 2x:
 # at the operating point, lights over 32 px were the bucket with the lowest recall (their scores ran lowest).
-# Measured results of this file are in src/tlr/models/MODEL_CARD.md (written by `tlr train`'s
-# final evaluation and `tlr eval detection`).
+# Measured results of this file (val AP up, F1 equal, udacity_site recall down) are in src/tlr/models/MODEL_CARD.md.
 model:
   variant: ours
   width: 0.5
