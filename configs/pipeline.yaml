@@ -34,4 +34,5 @@ state:
   leave_green_prob: 0.6     # GREEN is left on one clear frame (entering GREEN keeps the hysteresis)
 detect_every: 3            # every-frame mode: detect every 3rd frame
 live_detect_every: 4       # live mode: detect the newest frame after every 4 frames tracked
+duplicate_iou: 0.5         # two targets overlapping this much: the less confident ends
 min_track_confidence: 0.5

@@ -88,6 +88,22 @@ def test_only_a_confident_window_class_renews_the_targets_class():
         assert np.allclose(rec.det_probs[tid], probs if renewed else (0.9, 0.05, 0.03, 0.02))
 
 
+def test_two_targets_on_one_light_are_merged():
+    """Two boxes on one light enter tracking as two targets (the buffer matches one to one); the
+    output keeps one of them, unless merging is switched off."""
+    frames = [frame_with_light(100) for _ in range(3)]
+    twice = Detections(np.array([[99, 99, 113, 131], [100, 100, 113, 130]], np.float32), score=np.array([0.9, 0.8]),
+                       data={"class_probs": np.array([[0.9, 0.05, 0.03, 0.02]] * 2, np.float32)})
+    for iou, expected in ((0.5, 1), (0.0, 2)):
+        rec = Recognizer(PipelineConfig(seed=0, duplicate_iou=iou, roi=RoiConfig(enabled=False)))
+        for i in range(3):
+            rec.track(i, frames[i])
+            if i < 2:
+                rec.apply_detection(i, twice, i, frames[i])
+            out = rec.output(i, i / 30, frames[i])
+        assert len(out) == expected and len(rec.tracker) == expected
+
+
 def test_late_correction_moved_out_of_the_frame_is_skipped():
     """A detection near the border, moved by the target's motion since its frame, can leave the
     frame entirely: it must correct nothing (and raise nothing)."""

@@ -50,6 +50,8 @@ class PipelineConfig:
     detect_every: int = 3             # every-frame mode: detect on every n-th frame, track all
     live_detect_every: int = 4        # live mode: detect the newest frame after every n frames tracked
                                       # (1 = a detector that never waits, the paper's loop)
+    duplicate_iou: float = 0.5        # two targets overlapping this much are one light: the less confident
+                                      # ends (0: never merged)
     min_track_confidence: float = 0.5 # a target whose filter confidence drops below is "not seen" this frame
     queue_size: int = 8               # bounded queues between threads
     timeout_s: float = 10.0           # a thread waiting this long for its input fails the run

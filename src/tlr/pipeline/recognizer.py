@@ -6,6 +6,10 @@ detections through the inter-frame buffer, correct and add targets, tell colour 
     rec.apply_detection(k, dets, i, frame)    # 2. detections computed on frame k <= i
     rec.refine(i, frame)                      # 3. windows around the targets not just detected
     lights = rec.output(i, t, frame)          # 4. Detections with ids, states, confidences
+
+Two targets on one light (a window re-centred one onto its neighbour's light, or a late
+detection started a second one) are merged before the output: of two targets overlapping at
+IoU >= ``duplicate_iou``, the less confident one ends.
 """
 
 from __future__ import annotations
@@ -93,9 +97,7 @@ class Recognizer:
             if probs is not None:
                 self.det_probs[tid] = probs[di]
         for tid in decision.gone:
-            self.tracker.remove(tid)
-            for d in (self.filters, self.det_probs, self.first_frame):
-                d.pop(tid, None)
+            self._drop(tid)
         for di, (prev_box, prev_frame) in zip(decision.new, decision.new_from):
             box = dets.xyxy[di]
             if self.cfg.mser.enabled:
@@ -158,8 +160,31 @@ class Recognizer:
         b[[1, 3]] = b[[1, 3]].clip(0, H)
         return b
 
+    def _merge_duplicates(self) -> None:
+        th = self.cfg.duplicate_iou
+        cur = self.tracker.boxes()
+        if len(cur) < 2 or not 0 < th <= 1:
+            return
+        ious = iou_matrix(cur.xyxy, cur.xyxy)
+        ended: set[int] = set()
+        for a in np.argsort(-cur.score, kind="stable"):   # the most confident first: it stays
+            if int(cur.track_id[a]) in ended:
+                continue
+            for b in np.nonzero(ious[a] >= th)[0]:
+                if b != a and int(cur.track_id[b]) not in ended:
+                    ended.add(int(cur.track_id[b]))
+        for tid in ended:
+            self._drop(tid)
+
+    def _drop(self, tid: int) -> None:
+        self.tracker.remove(tid)
+        for d in (self.filters, self.det_probs, self.first_frame):
+            d.pop(tid, None)
+
     def output(self, index: int, t: float, frame: np.ndarray) -> Detections:
-        """Step 3: colour and temporal state of every target on frame ``index``."""
+        """Step 4: colour and temporal state of every target on frame ``index`` (duplicates
+        merged first)."""
+        self._merge_duplicates()
         cur = self.tracker.boxes()
         if len(cur) == 0:
             return Detections(np.zeros((0, 4), np.float32), data={"age": np.zeros(0, np.int64)})
