@@ -22,6 +22,7 @@ roi:                       # the detector on a window around each tracked light,
   score_threshold: null    # null = the model's operating point
   update_classes: true     # a window's classes replace the target's ...
   class_min_prob: 0.9      # ... when its best class is this sure (0.8: flashing lost)
+  confirm_candidates: live # a window on a later frame confirms a candidate (live mode only: measured)
   skip_when_behind: true   # live mode: no windows on a frame when a newer one is already waiting
 colour:
   hue_weight: 0.25         # cue exponents, measured in benchmarks/results/colour_cues.md

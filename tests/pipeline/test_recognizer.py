@@ -88,6 +88,28 @@ def test_only_a_confident_window_class_renews_the_targets_class():
         assert np.allclose(rec.det_probs[tid], probs if renewed else (0.9, 0.05, 0.03, 0.02))
 
 
+def test_a_window_on_a_later_frame_confirms_a_candidate_in_live_mode():
+    """Live mode: a light seen by one detection enters tracking as soon as a window finds it
+    again on a later frame; every-frame mode (by default) waits for the next detection."""
+    xs = [100 + 3 * i for i in range(4)]
+    frames = [frame_with_light(x) for x in xs]
+    now = [0]
+    for live, tracked_on_frame_1 in ((True, True), (False, False)):
+        rec = Recognizer(PipelineConfig(seed=0), roi_detector=FakeWindows(lambda: xs[now[0]]), live=live)
+        for i in range(2):
+            now[0] = i
+            rec.track(i, frames[i])
+            if i == 0:
+                rec.apply_detection(0, det(xs[0]), 0, frames[0])
+            rec.refine(i, frames[i])   # frame 0: the candidate's own frame confirms nothing
+            out = rec.output(i, i / 30, frames[i])
+            if i == 0:
+                assert len(out) == 0
+        assert (len(out) == 1) == tracked_on_frame_1
+        if tracked_on_frame_1:   # the target starts on the window's box, on the light now
+            assert abs((out.xyxy[0, 0] + out.xyxy[0, 2]) / 2 - (xs[1] + 6)) < 1.0
+
+
 def test_two_targets_on_one_light_are_merged():
     """Two boxes on one light enter tracking as two targets (the buffer matches one to one); the
     output keeps one of them, unless merging is switched off."""

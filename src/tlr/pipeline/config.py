@@ -35,6 +35,9 @@ class RoiConfig:
     class_min_prob: float = 0.9       # ... only when its most likely class has this probability (measured:
                                       # the classifier is unsure on a flashing lamp's dark phase; at 0.8
                                       # those views got through and flashing was lost)
+    confirm_candidates: str = "live"  # a candidate (one detection so far) that a window finds again on a later
+                                      # frame enters tracking then, not at the next full-frame detection:
+                                      # "live" (measured: helps there, costs precision in every-frame), "always", "never"
     skip_when_behind: bool = True     # live mode: no windows on a frame when a newer one is already waiting
 
 

@@ -18,7 +18,7 @@ from collections import OrderedDict
 
 import numpy as np
 
-from tlr.boxes import iou_matrix, xyxy_to_cxcywh
+from tlr.boxes import centre_distance, iou_matrix, xyxy_to_cxcywh
 from tlr.errors import TlrError
 from tlr.pipeline.config import PipelineConfig
 from tlr.recognition.buffer import InterFrameBuffer
@@ -35,9 +35,13 @@ class Recognizer:
     """``roi_detector(frame, boxes, size=, context=, score_threshold=) -> list[Detections]``
     (``DetectorRuntime.detect_rois``) enables ``refine``; without it ``refine`` does nothing."""
 
-    def __init__(self, config: PipelineConfig, roi_detector=None):
+    def __init__(self, config: PipelineConfig, roi_detector=None, live: bool = False):
         self.cfg = config
         self.roi_detector = roi_detector if config.roi.enabled else None
+        mode = config.roi.confirm_candidates
+        if mode not in ("live", "always", "never"):
+            raise TlrError(f"roi.confirm_candidates must be live, always or never, got {mode!r}")
+        self._window_confirms = mode == "always" or (mode == "live" and live)
         self._fresh: set[int] = set()   # targets a detection of this very frame corrected or started
         self.tracker = MultiTracker(config=config.tracking, seed=config.seed)
         self.buffer = InterFrameBuffer(config.buffer)
@@ -111,13 +115,9 @@ class Recognizer:
             at = self._clip(box + np.tile(v * (index - det_index), 2), frame)
             if not _usable(at):
                 continue
-            tid = self.tracker.add(seen, box, at=at, velocity=(float(v[0]), float(v[1])))
+            tid = self._start(seen, box, at, v, None if probs is None else probs[di], index)
             if det_index == index:
                 self._fresh.add(tid)
-            self.filters[tid] = LightStateFilter(self.cfg.state)
-            self.first_frame[tid] = index
-            if probs is not None:
-                self.det_probs[tid] = probs[di]
         self.current = self.tracker.boxes()
         self._remember(index)
 
@@ -125,16 +125,19 @@ class Recognizer:
         """Step 3: the detector on a window around each target that no detection of this frame
         touched (the most confident ``roi.max_targets``); the best box overlapping the target
         re-centres it (and, with ``roi.update_classes``, renews its class probabilities)."""
-        if self.roi_detector is None or len(self.tracker) == 0:
+        if self.roi_detector is None:
             return
         rc = self.cfg.roi
         cur = self.tracker.boxes()
         todo = [k for k in np.argsort(-cur.score, kind="stable") if int(cur.track_id[k]) not in self._fresh][: rc.max_targets]
-        if not todo:
+        cands, cand_frames = self.buffer.candidates() if self._window_confirms else (np.zeros((0, 4), np.float32), [])
+        later = [c for c in range(len(cands)) if cand_frames[c] < index][: rc.max_targets]
+        if not todo and not later:
             return
-        found = self.roi_detector(frame, cur.xyxy[todo], size=rc.size, context=rc.context,
-                                  score_threshold=rc.score_threshold)
-        for k, d in zip(todo, found):
+        boxes = np.concatenate([cur.xyxy[todo].reshape(-1, 4), cands[later].reshape(-1, 4)]).astype(np.float32)
+        found = self.roi_detector(frame, boxes, size=rc.size, context=rc.context, score_threshold=rc.score_threshold)
+        self._confirm_candidates(index, frame, cands, cand_frames, later, found[len(todo):])
+        for k, d in zip(todo, found[: len(todo)]):
             if len(d) == 0:
                 continue
             ious = iou_matrix(cur.xyxy[k][None], d.xyxy)[0]
@@ -151,6 +154,37 @@ class Recognizer:
                 self.det_probs[tid] = probs[j]
         self.current = self.tracker.boxes()
         self._remember(index)
+
+    def _confirm_candidates(self, index: int, frame: np.ndarray, cands: np.ndarray, cand_frames, which: list[int],
+                            found: list[Detections]) -> None:
+        """A candidate that a window finds again on a later frame enters tracking now, with the
+        window's box, instead of waiting for the next full-frame detection."""
+        confirmed = []
+        for c, d in zip(which, found):
+            if len(d) == 0:
+                continue
+            dist = centre_distance(cands[c][None], d.xyxy)[0]
+            h = max(float(cands[c][3] - cands[c][1]), 2.0)
+            near = np.nonzero(dist <= self.cfg.buffer.match_distance * h)[0]
+            if len(near) == 0:
+                continue
+            j = int(near[np.argmax(d.score[near])])
+            box = self._clip(d.xyxy[j], frame)
+            if max(box[2] - box[0], box[3] - box[1]) < self.cfg.tracking.min_box_px or not _usable(box):
+                continue
+            v = (xyxy_to_cxcywh(box[None])[0, :2] - xyxy_to_cxcywh(cands[c][None])[0, :2]) / (index - cand_frames[c])
+            probs = d.data.get("class_probs")
+            self._start(frame, box, box, v, None if probs is None else probs[j], index)
+            confirmed.append(c)
+        self.buffer.promote(confirmed)
+
+    def _start(self, seen: np.ndarray, box: np.ndarray, at: np.ndarray, v: np.ndarray, probs, index: int) -> int:
+        tid = self.tracker.add(seen, box, at=at, velocity=(float(v[0]), float(v[1])))
+        self.filters[tid] = LightStateFilter(self.cfg.state)
+        self.first_frame[tid] = index
+        if probs is not None:
+            self.det_probs[tid] = probs
+        return tid
 
     @staticmethod
     def _clip(box: np.ndarray, frame: np.ndarray) -> np.ndarray:

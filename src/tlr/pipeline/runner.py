@@ -189,7 +189,7 @@ class Pipeline:
         roi = getattr(self.detector, "detect_rois", None) if getattr(self.detector, "roi_capable", False) else None
         if cfg.roi.enabled and roi is None and not self.detector_only:
             log.info("detector cannot run windows around tracks (roi refinement off)")
-        rec = Recognizer(cfg, roi_detector=roi)
+        rec = Recognizer(cfg, roi_detector=roi, live=self.live)
         every = 1 if self.detector_only else cfg.detect_every
         pace = (source.fps if self.source_fps is None else self.source_fps) if self.live else 0.0
 

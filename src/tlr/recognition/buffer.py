@@ -112,5 +112,15 @@ class InterFrameBuffer:
         self._frames = np.full(len(self._candidates), frame_index, np.int64)
         return out
 
+    def candidates(self) -> tuple[np.ndarray, list[int]]:
+        """The candidates waiting for confirmation: boxes (K, 4) and the frame each was found on."""
+        return self._candidates.copy(), [int(f) for f in self._frames]
+
+    def promote(self, indices: list[int]) -> None:
+        """Candidates confirmed outside a detection round (by a window on a later frame): they
+        leave the candidate list, since they are targets now."""
+        keep = np.setdiff1d(np.arange(len(self._candidates)), np.asarray(indices, np.int64))
+        self._candidates, self._hits, self._frames = self._candidates[keep], self._hits[keep], self._frames[keep]
+
     def forget(self, track_id: int) -> None:
         self._misses.pop(track_id, None)
