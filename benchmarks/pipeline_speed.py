@@ -25,7 +25,6 @@ from tlr.eval.pipeline import evaluate_pipeline, save_thread_plot, t_test  # noq
 from tlr.io.sources import FolderSource  # noqa: E402
 from tlr.pipeline.config import PipelineConfig  # noqa: E402
 from tlr.pipeline.run import make_detector  # noqa: E402
-from tlr.pipeline.runner import Pipeline  # noqa: E402
 from tlr.synth.generator import SynthConfig, write_synth  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
