@@ -114,4 +114,8 @@ def test_run_writes_all_outputs_or_none(synth_clip, tmp_path):
     assert len((tmp_path / "ok" / "lights.jsonl").read_text().splitlines()) == 45
     with pytest.raises(RuntimeError):
         run_pipeline(str(folder / "frames"), tmp_path / "bad", detector=OracleDetector(samples, fail_at=2))
-    assert list((tmp_path / "bad").iterdir()) == []
+    assert not (tmp_path / "bad").exists()       # the folder it made is gone too
+    (tmp_path / "mine").mkdir()
+    with pytest.raises(RuntimeError):
+        run_pipeline(str(folder / "frames"), tmp_path / "mine", detector=OracleDetector(samples, fail_at=2))
+    assert list((tmp_path / "mine").iterdir()) == []   # a folder that was there stays, empty

@@ -81,6 +81,7 @@ class Outputs:
         self.folder = Path(folder)
         if self.folder.exists() and not self.folder.is_dir():
             raise TlrError(f"output {self.folder} exists and is not a folder")
+        self._created = not self.folder.exists()   # a failed run removes a folder it made
         self.folder.mkdir(parents=True, exist_ok=True)
         self.tmpdir = Path(tempfile.mkdtemp(prefix=".tlr-run-", dir=self.folder))
         self.jsonl = open(self.tmpdir / "lights.jsonl", "w", encoding="utf-8")
@@ -133,3 +134,5 @@ class Outputs:
             for p in self.tmpdir.iterdir():
                 p.unlink()
             self.tmpdir.rmdir()
+        if self._created and self.folder.is_dir() and not any(self.folder.iterdir()):
+            self.folder.rmdir()

@@ -30,8 +30,13 @@ def run_pipeline(input_spec: str, out: str | Path, config: PipelineConfig = Pipe
     """Run on ``input_spec`` (video file, folder, camera index, URL) and write the outputs to
     ``out``. Returns the summary (also written as ``summary.json``)."""
     source = open_source(input_spec)
-    det = detector or make_detector(config)
-    outputs = Outputs(out, video=video, fps=source.fps)
+    try:
+        det = detector or make_detector(config)
+        pipe = Pipeline(config, det, live=live, keep_frames=video, source_fps=source_fps)   # checks the config
+        outputs = Outputs(out, video=video, fps=source.fps)
+    except BaseException:
+        source.close()
+        raise
     states: Counter = Counter()
     ids: set[int] = set()
     flashing_ids: set[int] = set()
@@ -49,7 +54,6 @@ def run_pipeline(input_spec: str, out: str | Path, config: PipelineConfig = Pipe
         if progress:
             progress(outputs.frames, source.frame_count)
 
-    pipe = Pipeline(config, det, live=live, keep_frames=video, source_fps=source_fps)
     try:
         summary = pipe.run(source, on_result)
     except BaseException:
