@@ -48,7 +48,7 @@ class LightStateFilter:
     def __init__(self, config: StateConfig = StateConfig()):
         config.validate()
         self.cfg = config
-        self.probs = np.full(4, 0.25)
+        self.probs: np.ndarray | None = None   # smoothed class probabilities; None until observed
         self.state = LightState.UNKNOWN
         self.flashing = False
         self._pending: int | None = None
@@ -99,16 +99,15 @@ class LightStateFilter:
             limit = c.green_hold_s if self.state is LightState.GREEN else c.hold_s
             if gap > limit:
                 self.state, self.flashing = LightState.UNKNOWN, False
-                self.probs = np.full(4, 0.25)
+                self.probs = None
                 self._pending, self._pending_frames = None, 0
                 return LightState.UNKNOWN, False, 0.0
             conf = self._state_probability() * (1 - gap / limit) if self.state is not LightState.UNKNOWN else 0.0
             return self.state, self.flashing, conf
         probs = np.asarray(probs, np.float64)
-        # the first observation after none (or after the hold ran out) replaces the uniform prior
-        fresh = self.state is LightState.UNKNOWN and (self._last_seen is None or t - self._last_seen > c.hold_s)
         self._last_seen = t
-        self.probs = probs.copy() if fresh else (1 - c.smoothing) * self.probs + c.smoothing * probs
+        # the first observation (ever, or after the hold ran out) is the estimate: no uniform prior
+        self.probs = probs.copy() if self.probs is None else (1 - c.smoothing) * self.probs + c.smoothing * probs
         self._history.append((t, int(np.argmax(probs))))
         # 1. flashing: a lamp alternating lit/dark is one state, not a flicker of states
         lit = self._flash(t)
