@@ -9,27 +9,53 @@ from tlr.types import STATE_BGR, LightState
 
 
 def draw_boxes(frame: np.ndarray, boxes: np.ndarray, states, *, labels: list[str] | None = None,
-               dontcare: np.ndarray | None = None, thickness: int = 2) -> np.ndarray:
+               dontcare: np.ndarray | None = None, thickness: int = 2, scale: float | None = None) -> np.ndarray:
     """Return a copy of ``frame`` with each box outlined in its state's colour and labelled;
-    don't-care boxes are drawn dashed-grey. Boxes are xyxy pixels."""
+    don't-care boxes are drawn dashed-grey. Boxes are xyxy pixels. Labels of nearby boxes are
+    moved apart so that none is drawn over another."""
     out = frame.copy()
-    scale = max(0.35, min(out.shape[:2]) / 1000)
-    for i, (box, st) in enumerate(zip(np.asarray(boxes).reshape(-1, 4), states)):
-        st = LightState(int(st))
-        colour = STATE_BGR[st]
+    scale = scale or max(0.35, min(out.shape[:2]) / 1000)   # text size
+    boxes = np.asarray(boxes).reshape(-1, 4)
+    states = [LightState(int(st)) for st in states][: len(boxes)]
+    texts = [labels[i] if labels else st.label for i, st in enumerate(states)]
+    for box, st in zip(boxes, states):
         x1, y1, x2, y2 = (int(round(v)) for v in box)
         pad = 2
         cv2.rectangle(out, (x1 - pad, y1 - pad), (x2 + pad, y2 + pad), (0, 0, 0), thickness + 2)
-        cv2.rectangle(out, (x1 - pad, y1 - pad), (x2 + pad, y2 + pad), colour, thickness)
-        text = labels[i] if labels else st.label
-        org = (x1, max(12, y1 - 6))
+        cv2.rectangle(out, (x1 - pad, y1 - pad), (x2 + pad, y2 + pad), STATE_BGR[st], thickness)
+    for (org, _), text, st in zip(label_positions(boxes, texts, scale, out.shape), texts, states):
         cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, colour, 1, cv2.LINE_AA)
+        cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, STATE_BGR[st], 1, cv2.LINE_AA)
     if dontcare is not None:
         for box in np.asarray(dontcare).reshape(-1, 4):
             x1, y1, x2, y2 = (int(round(v)) for v in box)
             cv2.rectangle(out, (x1 - 1, y1 - 1), (x2 + 1, y2 + 1), (200, 200, 200), 1)
     return out
+
+
+def label_positions(boxes: np.ndarray, texts: list[str], scale: float, shape) -> list[tuple[tuple[int, int], tuple[int, int, int, int]]]:
+    """Where each box's label goes: (text origin, its rectangle x1, y1, x2, y2). Above the box if
+    that is free, else below it, else stacked further up; larger boxes (nearer lights) choose
+    first."""
+    H, W = shape[:2]
+    placed: list[tuple[int, int, int, int]] = []
+    result: list = [None] * len(texts)
+    order = sorted(range(len(texts)), key=lambda i: -(boxes[i][3] - boxes[i][1]))
+    for i in order:
+        (tw, th), base = cv2.getTextSize(texts[i], cv2.FONT_HERSHEY_SIMPLEX, scale, 3)
+        x1, y1, x2, y2 = (int(round(v)) for v in boxes[i])
+        x = min(max(0, x1), max(0, W - tw))
+        h = th + base
+        tops = [y1 - 6 - h, y2 + 6] + [y1 - 6 - (k + 2) * h - 2 * (k + 1) for k in range(4)]
+        cands = [(x, t, x + tw, t + h) for t in (min(max(0, t), max(0, H - h)) for t in tops)]
+        rect = next((c for c in cands if not any(_overlap(c, r) for r in placed)), cands[0])
+        placed.append(rect)
+        result[i] = ((rect[0], rect[1] + th), rect)
+    return result
+
+
+def _overlap(a, b) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
 
 
 def zoom_crops(frame: np.ndarray, boxes: np.ndarray, size: int = 96, n: int = 8) -> np.ndarray | None:

@@ -26,7 +26,8 @@ import cv2
 import numpy as np
 
 from tlr.errors import TlrError
-from tlr.types import STATE_BGR, Detections, LightState
+from tlr.types import Detections, LightState
+from tlr.viz import draw_boxes
 
 ROS_COLOUR = {LightState.RED: 1, LightState.YELLOW: 2, LightState.GREEN: 3}
 CIRCLE, SOLID_OFF, SOLID_ON, FLASHING = 1, 1, 2, 3
@@ -56,17 +57,9 @@ def frame_record(index: int, t: float, lights: Detections) -> dict:
 
 
 def annotate(frame: np.ndarray, lights: Detections, fps: float | None = None) -> np.ndarray:
-    img = frame.copy()
-    for box, st, fl, conf, tid in zip(lights.xyxy, lights.state, lights.flashing, lights.score, lights.track_id):
-        state = LightState(int(st))
-        colour = STATE_BGR[state]
-        x1, y1, x2, y2 = (int(round(v)) for v in box)
-        cv2.rectangle(img, (x1 - 2, y1 - 2), (x2 + 2, y2 + 2), (0, 0, 0), 4)
-        cv2.rectangle(img, (x1 - 2, y1 - 2), (x2 + 2, y2 + 2), colour, 2)
-        text = f"#{int(tid)} {state.label}{' flashing' if fl else ''} {float(conf):.2f}"
-        org = (x1, max(14, y1 - 7))
-        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.5, colour, 1, cv2.LINE_AA)
+    labels = [f"#{int(tid)} {LightState(int(st)).label}{' flashing' if fl else ''} {float(conf):.2f}"
+              for st, fl, conf, tid in zip(lights.state, lights.flashing, lights.score, lights.track_id)]
+    img = draw_boxes(frame, lights.xyxy, lights.state, labels=labels, scale=0.5)
     if fps is not None:
         cv2.putText(img, f"{fps:.1f} FPS", (10, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (0, 0, 0), 4, cv2.LINE_AA)
         cv2.putText(img, f"{fps:.1f} FPS", (10, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (255, 255, 255), 2, cv2.LINE_AA)
