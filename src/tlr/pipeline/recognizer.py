@@ -107,7 +107,7 @@ class Recognizer:
             if self.cfg.mser.enabled:
                 box = mser_correct(seen, box, self.cfg.mser)
             box = self._clip(box, seen)
-            if max(box[2] - box[0], box[3] - box[1]) < self.cfg.tracking.min_box_px or box[2] <= box[0] or box[3] <= box[1]:
+            if self._too_small(box):
                 continue
             v = np.zeros(2, np.float32)
             if 0 <= prev_frame < det_index:
@@ -170,13 +170,18 @@ class Recognizer:
                 continue
             j = int(near[np.argmax(d.score[near])])
             box = self._clip(d.xyxy[j], frame)
-            if max(box[2] - box[0], box[3] - box[1]) < self.cfg.tracking.min_box_px or not _usable(box):
+            if self._too_small(box) or not _usable(box):
                 continue
             v = (xyxy_to_cxcywh(box[None])[0, :2] - xyxy_to_cxcywh(cands[c][None])[0, :2]) / (index - cand_frames[c])
             probs = d.data.get("class_probs")
             self._start(frame, box, box, v, None if probs is None else probs[j], index)
             confirmed.append(c)
         self.buffer.promote(confirmed)
+
+    def _too_small(self, box: np.ndarray) -> bool:
+        """Too small (or empty) to start a target on."""
+        w, h = box[2] - box[0], box[3] - box[1]
+        return bool(max(w, h) < self.cfg.tracking.min_box_px or w <= 0 or h <= 0)
 
     def _start(self, seen: np.ndarray, box: np.ndarray, at: np.ndarray, v: np.ndarray, probs, index: int) -> int:
         tid = self.tracker.add(seen, box, at=at, velocity=(float(v[0]), float(v[1])))
