@@ -24,6 +24,10 @@ roi:                       # the detector on a window around each tracked light,
   class_min_prob: 0.9      # ... when its best class is this sure (0.8: flashing lost)
   confirm_candidates: live # a window on a later frame confirms a candidate (live mode only: measured)
   skip_when_behind: true   # live mode: no windows on a frame when a newer one is already waiting
+scene_cut:                 # a frame showing another place (video cut, camera restart) ends every target
+  enabled: true
+  max_correlation: 0.7     # 32x18 grey thumbnails correlating less than this with the previous frame's ...
+  min_change: 20.0         # ... and differing by more grey levels than this on average
 colour:
   hue_weight: 0.25         # cue exponents, measured in benchmarks/results/colour_cues.md
   position_weight: 0.0

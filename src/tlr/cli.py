@@ -127,6 +127,16 @@ def cmd_export(args) -> int:
     return 0
 
 
+def cmd_average(args) -> int:
+    try:
+        from tlr.detector.average import average_checkpoints
+    except ImportError as e:
+        raise TlrError(f"average needs torch: pip install torch==2.13.0 'tlr[train]' ({e.name} is missing)") from None
+    average_checkpoints(args.checkpoints, args.out)
+    print(f"wrote {args.out} (mean of the EMA weights of {len(args.checkpoints)} checkpoints)")
+    return 0
+
+
 def _images_of(path: Path) -> list[Path]:
     from tlr.io.files import IMAGE_SUFFIXES, list_images
     if path.is_dir():
@@ -390,6 +400,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="label files whose train images calibrate INT8")
     q.add_argument("--calibration-images", type=int, default=64)
     q.set_defaults(func=cmd_export)
+
+    q = sub.add_parser("average", help="mean of the weights of checkpoints fine-tuned from one start (needs the [train] extra)")
+    q.add_argument("checkpoints", nargs="+", help="two or more checkpoints of one architecture")
+    q.add_argument("--out", required=True, help="checkpoint to write (export it with tlr export)")
+    q.set_defaults(func=cmd_average)
 
     def runtime_args(q):
         q.add_argument("--model", help="ONNX model (default: the shipped one)")

@@ -130,3 +130,36 @@ def test_fine_tuning_starts_from_a_checkpoints_weights(trained, tmp_path):
     cfg.write_text(text.replace("width: 0.25", "width: 0.5").replace("warmup_steps: 2,", f"warmup_steps: 2, init_from: {src},"))
     r = tlr("train", "--config", str(cfg))
     assert r.returncode == 2 and "does not fit" in r.stderr and r.stderr.count("\n") == 1, r.stderr
+
+
+def test_average_is_the_mean_of_the_weights_and_exports(trained, tmp_path):
+    import torch
+    from tlr.config import from_dict
+    from tlr.detector.config import DetectorExperiment
+    from tlr.detector.model import Detector
+    ck = torch.load(trained / "run" / "last.pt", weights_only=False)
+    other = dict(ck, model={k: v + 1.0 if v.is_floating_point() else v for k, v in ck["model"].items()})
+    torch.save(other, tmp_path / "b.pt")
+    r = tlr("average", str(trained / "run" / "last.pt"), str(tmp_path / "b.pt"), "--out", str(tmp_path / "soup.pt"))
+    assert r.returncode == 0, r.stderr
+    soup = torch.load(tmp_path / "soup.pt", weights_only=False)
+    conv = [k for k in ck["model"] if ck["model"][k].ndim == 4]
+    assert conv and all(torch.allclose(soup["model"][k], ck["model"][k] + 0.5) for k in conv)
+    assert [a["step"] for a in soup["averaged_from"]] == [ck["step"], ck["step"]]
+    r = tlr("export", str(tmp_path / "soup.pt"), "--out", str(tmp_path / "soup.onnx"))
+    assert r.returncode == 0, r.stderr
+    import onnx
+    meta = {p.key: p.value for p in onnx.load(str(tmp_path / "soup.onnx")).metadata_props}
+    assert json.loads(meta["tlr_averaged_from"])[1]["path"] == str(tmp_path / "b.pt")
+    # another architecture: refused with one line, nothing written
+    cfg = json.loads(json.dumps(ck["config"]))
+    cfg["model"]["width"] = 0.5
+    wide = Detector(from_dict(DetectorExperiment, cfg).model)
+    torch.save(dict(ck, config=cfg, model=wide.state_dict()), tmp_path / "wide.pt")
+    r = tlr("average", str(trained / "run" / "last.pt"), str(tmp_path / "wide.pt"), "--out", str(tmp_path / "x.pt"))
+    assert r.returncode == 2 and "differs" in r.stderr and r.stderr.count("\n") == 1, r.stderr
+    assert not (tmp_path / "x.pt").exists()
+    # weights that do not fit their own config: one line too
+    torch.save(dict(ck, config=cfg), tmp_path / "mixed.pt")
+    r = tlr("export", str(tmp_path / "mixed.pt"), "--out", str(tmp_path / "m.onnx"))
+    assert r.returncode == 2 and "do not fit" in r.stderr and r.stderr.count("\n") == 1, r.stderr

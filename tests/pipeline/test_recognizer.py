@@ -142,3 +142,40 @@ def test_late_correction_moved_out_of_the_frame_is_skipped():
     rec.history[5][tid] = det(2).xyxy[0] - np.array([60, 0, 60, 0], np.float32)  # "moved" 60 px left since
     rec.apply_detection(3, det(2), 5, frames[5], frames[3])
     assert rec.tracker.ids == [tid]
+
+
+def test_a_scene_cut_ends_every_target_and_ignores_detections_from_before_it():
+    """A video that jumps to another place: the target of the old scene must not be carried onto
+    the new one, and a late detection computed before the cut must not bring it back."""
+    rng = np.random.default_rng(0)
+    street = frame_with_light(100)
+    street[150:] = rng.integers(20, 240, (9, 32, 1), dtype=np.uint8).repeat(10, 0).repeat(10, 1)   # a road
+    elsewhere = np.ascontiguousarray(street[::-1, ::-1])                    # another place, no light where it was
+    for enabled, expected in ((True, 0), (False, 1)):
+        from tlr.pipeline.scene_cut import SceneCutConfig
+        rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False), scene_cut=SceneCutConfig(enabled=enabled)))
+        for i in range(2):
+            rec.track(i, street)
+            rec.apply_detection(i, det(100), i, street)
+        assert len(rec.output(1, 1 / 30, street)) == 1
+        rec.track(2, elsewhere)
+        rec.apply_detection(1, det(100), 2, elsewhere, street)   # late, from the old scene
+        assert len(rec.output(2, 2 / 30, elsewhere)) == expected
+
+
+def test_scene_cut_detector_ignores_exposure_changes_and_small_moving_lights():
+    from tlr.pipeline.scene_cut import SceneCutDetector
+    rng = np.random.default_rng(1)
+    day = rng.integers(0, 255, (18, 32), dtype=np.uint8).repeat(20, 0).repeat(20, 1)
+    day = np.dstack([day] * 3)
+    cut = SceneCutDetector()
+    assert not cut(day)                                      # the first frame starts nothing
+    assert not cut((day * 0.4).astype(np.uint8))             # a tunnel: darker, same place
+    assert cut(np.ascontiguousarray(day[::-1]))              # another place
+    night = np.zeros((360, 640, 3), np.uint8)
+    cut = SceneCutDetector()
+    for x in range(0, 300, 30):                              # one headlight crossing the dark
+        night[:] = 0
+        night[200:220, x:x + 20] = 255
+        assert not cut(night)
+    assert not cut(night[..., 0])                            # grey-scale frames work too

@@ -37,7 +37,10 @@ def load_checkpoint(path: str | Path) -> tuple[Detector, DetectorExperiment, dic
         raise TlrError(f"{path}: not a tlr checkpoint (expected 'model' and 'config' entries)")
     exp = from_dict(DetectorExperiment, ck["config"], f"{path}:config")
     model = Detector(exp.model)
-    model.load_state_dict(ck["model"])
+    try:
+        model.load_state_dict(ck["model"])
+    except RuntimeError:  # missing, unexpected or mis-shaped tensors
+        raise TlrError(f"{path}: its weights do not fit the network its config describes") from None
     return model.eval(), exp, ck
 
 
@@ -73,6 +76,8 @@ def export_onnx(checkpoint: str | Path, out: str | Path, *, check: bool = True, 
                 "tlr_strides": list(model.strides), "tlr_class_names": ck.get("class_names"),
                 "tlr_config": to_dict(exp), "tlr_code_version": __version__,
                 "tlr_train_step": ck.get("step"), "tlr_metrics": ck.get("metrics")}
+        if ck.get("averaged_from"):
+            meta["tlr_averaged_from"] = ck["averaged_from"]
         for k, v in meta.items():
             p = proto.metadata_props.add()
             p.key, p.value = k, json.dumps(v)

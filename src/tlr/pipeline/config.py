@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from tlr.pipeline.scene_cut import SceneCutConfig
 from tlr.recognition.buffer import BufferConfig
 from tlr.recognition.colour import ColourConfig
 from tlr.recognition.mser import MserConfig
@@ -48,6 +49,7 @@ class PipelineConfig:
     buffer: BufferConfig = field(default_factory=BufferConfig)
     mser: MserConfig = field(default_factory=MserConfig)
     roi: RoiConfig = field(default_factory=RoiConfig)
+    scene_cut: SceneCutConfig = field(default_factory=SceneCutConfig)   # a cut ends every target
     colour: ColourConfig = field(default_factory=ColourConfig)
     state: StateConfig = field(default_factory=StateConfig)
     detect_every: int = 3             # every-frame mode: detect on every n-th frame, track all

@@ -7,6 +7,10 @@ detections through the inter-frame buffer, correct and add targets, tell colour 
     rec.refine(i, frame)                      # 3. windows around the targets not just detected
     lights = rec.output(i, t, frame)          # 4. Detections with ids, states, confidences
 
+A frame that looks nothing like the previous processed one (a cut in the video, a camera that
+restarted, a long gap in a stream: ``tlr.pipeline.scene_cut``) starts a
+new scene: every target and candidate ends, and detections computed before the cut are ignored.
+
 Two targets on one light (a window re-centred one onto its neighbour's light, or a late
 detection started a second one) are merged before the output: of two targets overlapping at
 IoU >= ``duplicate_iou``, the less confident one ends.
@@ -21,6 +25,7 @@ import numpy as np
 from tlr.boxes import centre_distance, iou_matrix, xyxy_to_cxcywh
 from tlr.errors import TlrError
 from tlr.pipeline.config import PipelineConfig
+from tlr.pipeline.scene_cut import SceneCutDetector
 from tlr.recognition.buffer import InterFrameBuffer
 from tlr.recognition.colour import light_colour
 from tlr.recognition.mser import mser_correct
@@ -51,9 +56,17 @@ class Recognizer:
         self.history: OrderedDict[int, dict[int, np.ndarray]] = OrderedDict()   # frame -> {id: box}
         self.current: Detections = Detections.empty()
         self.frame_index = -1
+        self._scene_cut = SceneCutDetector(config.scene_cut)
+        self.scene_start = 0                    # first frame of the current scene
 
     def track(self, index: int, frame: np.ndarray) -> None:
-        """Step 1: propagate every target into frame ``index``."""
+        """Step 1: propagate every target into frame ``index`` (after a scene cut: end them all)."""
+        if self._scene_cut(frame) and index > self.scene_start:
+            self.scene_start = index
+            for tid in list(self.tracker.ids):
+                self._drop(tid)
+            self.buffer.reset()
+            self.history.clear()
         self.current = self.tracker.update(frame)
         self.frame_index = index
         self._fresh = set()
@@ -74,6 +87,8 @@ class Recognizer:
         velocity between the candidate box it confirmed and its box, extrapolated to ``index``."""
         if det_index > index:
             raise TlrError(f"detection of frame {det_index} applied at earlier frame {index}")
+        if det_index < self.scene_start:   # computed on the scene before a cut
+            return
         # the targets where they were on the detection's frame (or the last processed frame
         # before it, when live mode dropped that frame)
         earlier = [k for k in self.history if k <= det_index]

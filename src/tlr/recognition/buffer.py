@@ -122,5 +122,12 @@ class InterFrameBuffer:
         keep = np.setdiff1d(np.arange(len(self._candidates)), np.asarray(indices, np.int64))
         self._candidates, self._hits, self._frames = self._candidates[keep], self._hits[keep], self._frames[keep]
 
+    def reset(self) -> None:
+        """Forget every candidate and miss count (the scene changed: nothing carries over)."""
+        self._candidates = np.zeros((0, 4), np.float32)
+        self._hits = np.zeros(0, np.int64)
+        self._frames = np.zeros(0, np.int64)
+        self._misses.clear()
+
     def forget(self, track_id: int) -> None:
         self._misses.pop(track_id, None)
