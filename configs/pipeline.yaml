@@ -18,7 +18,7 @@ roi:                       # the detector on a window around each tracked light,
   size: 96                 # window side in network pixels (multiple of 32)
   context: 3.0             # window side >= this many times the light's long side
   max_targets: 16
-  min_iou: 0.3
+  max_shift: 1.0           # a window's nearest box re-centres the target within this many box heights
   score_threshold: null    # null = the model's operating point
   update_classes: true     # a window's classes replace the target's ...
   class_min_prob: 0.9      # ... when its best class is this sure (0.8: flashing lost)

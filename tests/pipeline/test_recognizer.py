@@ -179,3 +179,28 @@ def test_scene_cut_detector_ignores_exposure_changes_and_small_moving_lights():
         night[200:220, x:x + 20] = 255
         assert not cut(night)
     assert not cut(night[..., 0])                            # grey-scale frames work too
+
+
+def test_a_window_recentres_a_tiny_target_that_drifted_but_not_onto_a_neighbour():
+    """A 4x8 px light: a window box 3 px beside the target overlaps it at IoU 0.14 only, yet it is
+    the same light (centres 3 px = 0.4 heights apart) and must re-centre the target; a light
+    two heights away is another light and must not."""
+    f = np.full((240, 320, 3), 110, np.uint8)
+    f[100:108, 150:154] = (25, 25, 25)
+    f[100:103, 150:154] = (40, 40, 250)
+    tiny = Detections(np.array([[150, 100, 154, 108]], np.float32), score=np.array([0.9]),
+                      data={"class_probs": np.array([[0.9, 0.05, 0.03, 0.02]], np.float32)})
+    for dx, moved in ((3, True), (16, False)):
+        window = Detections(np.array([[150 + dx, 100, 154 + dx, 108]], np.float32), score=np.array([0.9]),
+                            data={"class_probs": np.array([[0.9, 0.05, 0.03, 0.02]], np.float32)})
+        rec = Recognizer(PipelineConfig(seed=0), roi_detector=lambda frame, boxes, **kw: [window for _ in boxes])
+        for i in range(2):
+            rec.track(i, f)
+            rec.apply_detection(i, tiny, i, f)
+        rec.track(2, f)
+        before = rec.tracker.boxes().xyxy[0].copy()
+        rec.refine(2, f)
+        after = rec.tracker.boxes().xyxy[0]
+        assert np.allclose(after, window.xyxy[0], atol=0.5) == moved, (dx, before, after)
+        if not moved:
+            assert np.allclose(after, before)

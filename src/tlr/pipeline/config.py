@@ -30,7 +30,9 @@ class RoiConfig:
     size: int = 96                    # window side in network pixels (a multiple of 32)
     context: float = 3.0              # window side >= this many times the light's long side
     max_targets: int = 16             # per frame, the most confident targets get a window
-    min_iou: float = 0.3              # a window's box refines the target only if it overlaps it this much
+    max_shift: float = 1.0            # a window's nearest box re-centres the target if their centres are at
+                                      # most this many box heights apart (as the buffer matches; measured
+                                      # against an IoU >= 0.3 gate: benchmarks/results/live_replay.md)
     score_threshold: float | None = None   # None = the model's operating point
     update_classes: bool = True       # a window's class probabilities replace the target's ...
     class_min_prob: float = 0.9       # ... only when its most likely class has this probability (measured:

@@ -138,8 +138,8 @@ class Recognizer:
 
     def refine(self, index: int, frame: np.ndarray) -> None:
         """Step 3: the detector on a window around each target that no detection of this frame
-        touched (the most confident ``roi.max_targets``); the best box overlapping the target
-        re-centres it (and, with ``roi.update_classes``, renews its class probabilities)."""
+        touched (the most confident ``roi.max_targets``); the nearest box within ``roi.max_shift``
+        of the target's heights re-centres it (and, with ``roi.update_classes``, renews its class probabilities)."""
         if self.roi_detector is None:
             return
         rc = self.cfg.roi
@@ -155,9 +155,12 @@ class Recognizer:
         for k, d in zip(todo, found[: len(todo)]):
             if len(d) == 0:
                 continue
-            ious = iou_matrix(cur.xyxy[k][None], d.xyxy)[0]
-            j = int(np.argmax(ious))
-            if ious[j] < rc.min_iou:
+            # the nearest box within max_shift heights: an overlap test would reject a tiny
+            # light's box that the tracker let drift by a pixel or two
+            dist = centre_distance(cur.xyxy[k][None], d.xyxy)[0]
+            h = np.maximum(np.maximum(d.xyxy[:, 3] - d.xyxy[:, 1], cur.xyxy[k][3] - cur.xyxy[k][1]), 2.0)
+            j = int(np.argmin(dist / h))
+            if dist[j] > rc.max_shift * h[j]:
                 continue
             tid = int(cur.track_id[k])
             box = self._clip(d.xyxy[j], frame)
