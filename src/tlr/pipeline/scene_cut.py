@@ -22,9 +22,18 @@ THUMB = (32, 18)
 class SceneCutConfig:
     enabled: bool = True
     max_correlation: float = 0.7   # thumbnails correlating less than this ... (measured: consecutive frames
-                                   # of every drive here >= 0.83 four frames apart; the cut in udacity_site 0.51)
+                                   # of every drive here >= 0.84 up to four frames apart; the cut in udacity_site 0.51)
     min_change: float = 20.0       # ... and differing by more than this many grey levels on average
-                                   # (measured: <= 11.3 four frames apart; the udacity_site cut 56.6)
+                                   # (measured: <= 11.4 up to four frames apart; the udacity_site cut 56.5)
+
+
+def thumbnail(frame: np.ndarray) -> np.ndarray:
+    """The frame's 32x18 grey thumbnail, flattened: every n-th pixel down to about 4x the
+    thumbnail's size first (0.1 ms for 1280x720, against 1 ms for an area resize of it all)."""
+    step = max(1, min(frame.shape[1] // (4 * THUMB[0]), frame.shape[0] // (4 * THUMB[1])))
+    small = np.ascontiguousarray(frame[::step, ::step])
+    grey = small if small.ndim == 2 else cv2.cvtColor(small, cv2.COLOR_BGR2GRAY)
+    return cv2.resize(grey, THUMB, interpolation=cv2.INTER_AREA).astype(np.float32).ravel()
 
 
 class SceneCutDetector:
@@ -36,8 +45,7 @@ class SceneCutDetector:
         """True when ``frame`` starts a new scene (never for the first frame)."""
         if not self.cfg.enabled:
             return False
-        grey = frame if frame.ndim == 2 else cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
-        t = cv2.resize(grey, THUMB, interpolation=cv2.INTER_AREA).astype(np.float32).ravel()
+        t = thumbnail(frame)
         prev, self._prev = self._prev, t
         if prev is None:
             return False
