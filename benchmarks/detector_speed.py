@@ -2,8 +2,8 @@
 Runtime fp32, OpenVINO fp32 / bf16, and the INT8 model on ONNX Runtime and OpenVINO. Median over
 repeated runs after warm-up, for the whole detect call (letterbox, inference, decode, NMS).
 
-    python benchmarks/detector_speed.py --checkpoint runs/detector/last.pt \
-        --model src/tlr/models/detector.onnx --int8 runs/detector_ft/detector_int8.onnx
+    python benchmarks/detector_speed.py --checkpoint runs/soup34/last.pt \
+        --model src/tlr/models/detector.onnx --int8 runs/soup34/detector_int8.onnx
 
 Writes benchmarks/results/detector_speed.{md,json}.
 """
@@ -44,9 +44,9 @@ def timeit(fn, x, warmup: int, repeat: int) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--checkpoint", default=str(ROOT / "runs" / "detector" / "last.pt"))
+    ap.add_argument("--checkpoint", default=str(ROOT / "runs" / "soup34" / "last.pt"))
     ap.add_argument("--model", default=str(ROOT / "src" / "tlr" / "models" / "detector.onnx"))
-    ap.add_argument("--int8", default=str(ROOT / "runs" / "detector_ft" / "detector_int8.onnx"))
+    ap.add_argument("--int8", default=str(ROOT / "runs" / "soup34" / "detector_int8.onnx"))
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--repeat", type=int, default=50)
     args = ap.parse_args()

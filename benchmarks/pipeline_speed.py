@@ -1,6 +1,6 @@
 """Whole-system numbers (the paper's Table 6) on this CPU: live mode vs the detector-only
 baseline, on ../shared/data/udacity_site and on synthetic 1280x720 sequences; the paper's t-test
-over sequences. (Resident memory over a long run: benchmarks/memory_long_run.py.)
+over sequences (on live mode at 100 FPS offered). (Resident memory over a long run: benchmarks/memory_long_run.py.)
 
     python benchmarks/pipeline_speed.py
 
@@ -69,7 +69,8 @@ def main():
         seqs.append((f"synthetic seed {seed} (1280x720)", read_dataset(folder / "labels.csv"), folder / "frames"))
     results = {}
     for name, samples, frames in seqs:
-        for mode, kw in (("live", dict(live=True, source_fps=100.0)), ("every-frame", {}), ("detector-only", dict(detector_only=True))):
+        for mode, kw in (("live", dict(live=True, source_fps=100.0)), ("live, 30 FPS source", dict(live=True, source_fps=30.0)),
+                         ("every-frame", {}), ("detector-only", dict(detector_only=True))):
             r = evaluate_pipeline(samples, frames, cfg, det, **kw)
             results.setdefault(name, {})[mode] = r
             print(f"{name:32s} {mode:13s} frames {r['frames']:4d}/{r['frames_read']:4d} FPS {r['fps']:6.1f} "
@@ -82,7 +83,7 @@ def main():
     lines = ["# Whole pipeline (paper Table 6) on this CPU", "", f"Machine: {describe()}",
              "Command: `python benchmarks/pipeline_speed.py`", "",
              "Live: frames offered at 100 frames/s (the paper's reading rate), tracker and detector always on the newest frame (dropped "
-             "frames are not scored); every-frame: detection on every 3rd frame, tracking on all; detector-only: the "
+             "frames are not scored); live, 30 FPS source: the same at a car camera's rate (what a car sees; its FPS is the source's); every-frame: detection on every 3rd frame, tracking on all; detector-only: the "
              f"baseline, detection on every frame. Detector backend: {det.backend}, 1 inference thread.", "",
              "| sequence | mode | processed / read frames | time s | FPS | precision | recall | F1 | state accuracy |",
              "|---|---|---|---|---|---|---|---|---|"]

@@ -37,6 +37,9 @@ state:
   green_hold_s: 0.3
   yellow_after_red: hold_red
   leave_green_prob: 0.6     # GREEN is left on one clear frame (entering GREEN keeps the hysteresis)
+  min_confidence: 0.35      # the state's smoothed probability below this: UNKNOWN ...
+  green_min_confidence: 0.6 # ... and below this for GREEN (a wrong GREEN is the worst error)
+  flash_min_lit_share: 0.25 # flashing: lit phases last at least this share of the period
 detect_every: 3            # every-frame mode: detect every 3rd frame
 live_detect_every: 4       # live mode: detect the newest frame after every 4 frames tracked
 duplicate_iou: 0.5         # two targets overlapping this much: the less confident ends

@@ -32,8 +32,8 @@ def test_green_is_left_on_the_first_clear_frame_but_entered_with_hysteresis():
     f = LightStateFilter()
     out = feed(f, [RED] * 10 + [GREEN])
     assert out[-1][0] is LightState.RED             # entering GREEN: hysteresis
-    f = LightStateFilter(StateConfig(leave_green_prob=1.1))
-    assert feed(f, [GREEN] * 10 + [YELLOW])[-1][0] is LightState.GREEN   # the rule off
+    f = LightStateFilter(StateConfig(leave_green_prob=1.1, green_min_confidence=0.35))
+    assert feed(f, [GREEN] * 10 + [YELLOW])[-1][0] is LightState.GREEN   # the rule off (and green's own threshold)
 
 
 def test_green_is_never_held_stale():
@@ -101,3 +101,29 @@ def test_first_sighting_reports_its_colour_and_weak_evidence_is_unknown():
     g = LightStateFilter()
     st, _, _ = g.update(0.0, np.array([0.3, 0.25, 0.25, 0.2]), seen_confidence=1.0)
     assert st is LightState.UNKNOWN
+
+
+def test_a_dark_head_with_lit_looking_blips_is_not_flashing():
+    """An OFF head whose classifier reads yellow on 2 frames about once a second (seen on a
+    synthetic drive) alternates 'lit' and dark in the flashing band, but a flashing lamp is lit
+    for a good part of each period: this one is OFF, not flashing yellow."""
+    f = LightStateFilter()
+    out = feed(f, ([YELLOW] * 2 + [OFF] * 28) * 5)
+    assert not any(fl for _, fl, _ in out)
+    assert out[-1][0] is LightState.OFF
+
+
+def test_green_needs_clearer_evidence_than_red():
+    """A smoothed probability of 0.5 is enough to report RED but not GREEN (a wrong GREEN is the
+    worst error: a classifier unsure between green and the rest must say UNKNOWN)."""
+    unsure_green = np.array([0.2, 0.2, 0.5, 0.1])
+    unsure_red = np.array([0.5, 0.2, 0.2, 0.1])
+    for probs, expected in ((unsure_green, LightState.UNKNOWN), (unsure_red, LightState.RED)):
+        f = LightStateFilter()
+        for i in range(10):
+            state, _, _ = f.update(i / 30, probs)
+        assert state is expected
+    f = LightStateFilter()
+    for i in range(10):
+        state, _, _ = f.update(i / 30, np.array([0.05, 0.05, 0.85, 0.05]))
+    assert state is LightState.GREEN

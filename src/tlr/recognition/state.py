@@ -32,7 +32,9 @@ class StateConfig:
     flash_min_hz: float = 0.4        # lit/dark alternation frequency band reported as flashing
     flash_max_hz: float = 2.5
     flash_min_cycles: int = 2        # full dark-lit cycles needed in the window
+    flash_min_lit_share: float = 0.25  # lit phases must last this share of the period on average
     min_confidence: float = 0.35     # the state's smoothed probability below this: UNKNOWN
+    green_min_confidence: float = 0.6   # ... for GREEN, this: a permissive state needs clearer evidence
     leave_green_prob: float = 0.6    # a GREEN switches at once on one frame whose most likely class is
                                      # another at this probability (leaving GREEN is the safe direction);
                                      # 1.0 or more: the usual hysteresis
@@ -81,6 +83,12 @@ class LightStateFilter:
             return None
         period = float(np.median(np.diff(starts)))
         if period <= 0 or not (c.flash_min_hz <= 1.0 / period <= c.flash_max_hz):
+            return None
+        # a flashing lamp is lit for a good part of each period; a dark (off) head whose
+        # classifier reads a lit colour on a frame or two now and then is not flashing
+        dt = float(np.median(np.diff([ts for ts, _ in self._history])))
+        lit_time = float(np.mean([s[2] - s[1] + dt for s in lit_segments]))
+        if lit_time < c.flash_min_lit_share * period:
             return None
         lit_classes = [k for _, k in self._history if k != 3]
         lit = int(np.bincount(lit_classes, minlength=3).argmax())
@@ -148,7 +156,7 @@ class LightStateFilter:
         # that the light is seen, so it scales the reported confidence but does not count twice
         p = self._state_probability()
         conf = p * seen_confidence
-        if p < c.min_confidence:
+        if p < (c.green_min_confidence if self.state is LightState.GREEN else c.min_confidence):
             return LightState.UNKNOWN, False, conf
         return self.state, False, conf
 
