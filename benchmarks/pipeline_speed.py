@@ -22,7 +22,7 @@ from _machine import describe  # noqa: E402
 
 from tlr.datasets import read_dataset  # noqa: E402
 from tlr.eval.pipeline import evaluate_pipeline, save_thread_plot, t_test  # noqa: E402
-from tlr.io.sources import FolderSource  # noqa: E402
+from tlr.io.sources import FolderSource, FrameSource  # noqa: E402
 from tlr.pipeline.config import PipelineConfig  # noqa: E402
 from tlr.pipeline.run import make_detector  # noqa: E402
 from tlr.synth.generator import SynthConfig, write_synth  # noqa: E402
@@ -42,6 +42,8 @@ def rss_mb() -> float:
 
 class Cycling(FolderSource):
     """A folder's frames decoded once and offered ``n`` times over, for long runs."""
+
+    lazy = FrameSource.lazy   # the cached frames, not the folder's files
 
     def __init__(self, folder, n):
         super().__init__(folder)

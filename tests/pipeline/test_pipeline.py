@@ -62,6 +62,23 @@ def test_live_mode_drops_frames_but_finishes(synth_clip):
     assert no_pipeline_threads()
 
 
+def test_live_mode_on_a_folder_decodes_only_the_frames_it_takes(synth_clip):
+    """Paced live mode offers a folder's frames undecoded: frames dropped before any thread took
+    them are never decoded (reading's item count is frames decoded)."""
+    folder, samples = synth_clip
+
+    class Slow(OracleDetector):
+        def __call__(self, frame):
+            time.sleep(0.03)
+            return super().__call__(frame)
+
+    out, s = collect(Pipeline(PipelineConfig(), Slow(samples), live=True, source_fps=300), FolderSource(folder / "frames"))
+    decoded = s.times["reading"].count
+    assert s.frames_read == 45 and s.frames_processed < 45
+    assert s.frames_processed <= decoded < 45
+    assert [r.index for r in out] == sorted(r.index for r in out) and no_pipeline_threads()
+
+
 def test_live_detector_waits_for_the_tracker(synth_clip):
     """Live mode: the detector takes a frame only after every `live_detect_every` frames tracked,
     so a fast detector does not take the cores from the tracker."""

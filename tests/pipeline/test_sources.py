@@ -55,3 +55,25 @@ def test_truncated_video_is_flagged(synth_clip, tmp_path):
     n = sum(1 for _ in src)
     assert n < 45
     assert src.truncated or src.frame_count is None or n >= src.frame_count - 1
+
+
+def test_lazy_folder_frames_decode_only_when_asked(tmp_path):
+    """Live mode offers a folder's frames undecoded: a frame nobody takes is never read, and an
+    unreadable or resized one fails (with its name) where it is taken."""
+    d = tmp_path / "f"
+    d.mkdir()
+    cv2.imwrite(str(d / "000.png"), np.full((20, 30, 3), 7, np.uint8))
+    (d / "001.png").write_bytes(b"not a png")
+    cv2.imwrite(str(d / "002.png"), np.zeros((40, 30, 3), np.uint8))
+    cv2.imwrite(str(d / "003.png"), np.zeros((20, 30), np.uint8))
+    items = list(FolderSource(d).lazy())            # listing decodes nothing: no error yet
+    assert [i for i, _, _ in items] == [0, 1, 2, 3] and not any(f.decoded for _, _, f in items)
+    seen = []
+    assert items[0][2].get(seen.append)[0, 0, 0] == 7 and len(seen) == 1
+    items[0][2].get(seen.append)
+    assert len(seen) == 1                           # decoded once
+    assert items[3][2].get().shape == (20, 30, 3)   # grey: converted
+    with pytest.raises(TlrError, match="001.png"):
+        items[1][2].get()
+    with pytest.raises(TlrError, match="differs from the first"):
+        items[2][2].get()

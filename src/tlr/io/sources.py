@@ -15,8 +15,10 @@ with BGR uint8 frames. Defined behaviour on bad input:
 from __future__ import annotations
 
 import logging
+import threading
+import time
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 import cv2
 import numpy as np
@@ -36,6 +38,29 @@ def _as_bgr(frame: np.ndarray) -> np.ndarray:
     return frame
 
 
+class LazyFrame:
+    """A frame decoded on first use, once, from whichever thread asks first. Live mode's reader
+    offers these, so a frame that is dropped before any thread looks at it is never decoded."""
+
+    def __init__(self, load: Callable[[], np.ndarray] | None = None, frame: np.ndarray | None = None):
+        self._load, self._frame = load, frame
+        self._lock = threading.Lock()
+
+    @property
+    def decoded(self) -> bool:
+        return self._frame is not None
+
+    def get(self, on_decode: Callable[[float], None] | None = None) -> np.ndarray:
+        """The frame; ``on_decode(seconds)`` is called if this call decoded it."""
+        with self._lock:
+            if self._frame is None:
+                t0 = time.perf_counter()
+                self._frame, self._load = self._load(), None
+                if on_decode is not None:
+                    on_decode(time.perf_counter() - t0)
+            return self._frame
+
+
 class FrameSource:
     fps: float = 30.0
     frame_count: int | None = None
@@ -44,6 +69,12 @@ class FrameSource:
 
     def __iter__(self) -> Iterator[tuple[int, float, np.ndarray]]:
         raise NotImplementedError
+
+    def lazy(self) -> Iterator[tuple[int, float, LazyFrame]]:
+        """Like iterating, with each frame wrapped in a ``LazyFrame``. Sources that must decode in
+        order (video, camera, stream) decode here as before; a folder decodes on ``get()``."""
+        for i, t, frame in self:
+            yield i, t, LazyFrame(frame=frame)
 
     def close(self) -> None:
         pass
@@ -56,16 +87,27 @@ class FolderSource(FrameSource):
             raise TlrError(f"no images ({', '.join(IMAGE_SUFFIXES)}) in folder {folder}")
         self.fps, self.frame_count, self.name = fps, len(self.paths), str(folder)
         self.size = None
+        self._size_lock = threading.Lock()
 
     def __iter__(self):
         for i, p in enumerate(self.paths):
-            frame = _as_bgr(read_image(p))
+            yield i, i / self.fps, self._decode(p)
+
+    def lazy(self):
+        """Frames decoded on ``get()``: an unreadable image, or one whose size differs from the
+        first decoded frame's, raises there (and, if it is dropped unread, never)."""
+        for i, p in enumerate(self.paths):
+            yield i, i / self.fps, LazyFrame(load=lambda p=p: self._decode(p))
+
+    def _decode(self, p: Path) -> np.ndarray:
+        frame = _as_bgr(read_image(p))
+        with self._size_lock:
             if self.size is None:
                 self.size = frame.shape[:2]
             elif frame.shape[:2] != self.size:
                 raise TlrError(f"{p}: frame size {frame.shape[1]}x{frame.shape[0]} differs from the first frame's "
                                f"{self.size[1]}x{self.size[0]}")
-            yield i, i / self.fps, frame
+        return frame
 
 
 class VideoSource(FrameSource):

@@ -49,10 +49,12 @@ class FrameResult:
 class ThreadTime:
     busy_s: float = 0.0
     count: int = 0
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False, compare=False)
 
-    def add(self, seconds: float) -> None:
-        self.busy_s += seconds
-        self.count += 1
+    def add(self, seconds: float) -> None:   # live mode: any thread may decode a frame
+        with self._lock:
+            self.busy_s += seconds
+            self.count += 1
 
     def per_item_ms(self) -> float:
         return 1000 * self.busy_s / max(1, self.count)
@@ -159,15 +161,17 @@ class Pipeline:
                     raise TlrError(f"{what}: nothing arrived for {self.cfg.timeout_s:.0f} s")
         return END
 
-    def _timed_frames(self, source: FrameSource, summary: RunSummary):
-        """The source's frames until it ends or the pipeline stops, timing each read."""
-        it = iter(source)
+    def _timed_frames(self, source: FrameSource, summary: RunSummary, lazy: bool = False):
+        """The source's frames until it ends or the pipeline stops, timing each read. ``lazy``:
+        ``LazyFrame``s (their decoding is timed where it happens, as reading)."""
+        it = source.lazy() if lazy else iter(source)
         while not self.stop.is_set():
             t0 = time.perf_counter()
             item = next(it, None)
             if item is None:
                 return
-            summary.times["reading"].add(time.perf_counter() - t0)
+            if not lazy or item[2].decoded:   # decoded already (a video): reading's time
+                summary.times["reading"].add(time.perf_counter() - t0)
             summary.frames_read += 1
             yield item
 
@@ -203,10 +207,19 @@ class Pipeline:
             tracked = [gap]           # frames tracked since the detector last took one
             tracking_done = threading.Event()
 
+            # paced, the reader offers frames without decoding them (a folder's are decoded by the
+            # thread that takes them, so dropped frames cost nothing); unpaced, it decodes as
+            # fast as it can, which is the pace then
+            lazy = pace > 0
+            decoded = summary.times["reading"].add
+
+            def frame_of(item):
+                return item[2].get(decoded) if lazy else item[2]
+
             def reading():
                 start = time.monotonic()
                 try:
-                    for item in self._timed_frames(source, summary):
+                    for item in self._timed_frames(source, summary, lazy=lazy):
                         slot.put(item)
                         if pace > 0:  # offer frames at the source's rate, as a camera would
                             wait = start + (item[0] + 1) / pace - time.monotonic()
@@ -227,7 +240,7 @@ class Pipeline:
                     item = slot.newer_than(last, self.stop, cfg.timeout_s)
                     if item is None:
                         return
-                    i, _, frame = item
+                    i, frame = item[0], frame_of(item)
                     t0 = time.perf_counter()
                     dets = self.detector(frame)
                     summary.times["detection"].add(time.perf_counter() - t0)
@@ -243,7 +256,7 @@ class Pipeline:
                         item = slot.newer_than(last, self.stop, cfg.timeout_s)
                         if item is None:
                             return
-                        i, t, frame = item
+                        i, t, frame = item[0], item[1], frame_of(item)
                         t0 = time.perf_counter()
                         rec.track(i, frame)
                         while True:  # every detection finished so far, in frame order
