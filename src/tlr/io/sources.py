@@ -6,7 +6,8 @@ with BGR uint8 frames. Defined behaviour on bad input:
 * a missing path, a folder without images, a video or camera that cannot be opened, or a video
   with no decodable frame: ``TlrError`` before anything is processed;
 * an unreadable image in a folder, or a frame whose size differs from the first: ``TlrError``
-  when it is reached (the run fails and writes no outputs);
+  when it is reached (the run fails and writes no outputs); ``lazy()`` iteration (live mode)
+  reaches a frame only when a thread takes it;
 * grey-scale frames are converted to BGR;
 * a video that ends before the frame count its container declares is reported through
   ``source.truncated`` (what was decoded is processed).
