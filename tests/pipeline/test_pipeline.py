@@ -72,9 +72,10 @@ def test_live_mode_on_a_folder_decodes_only_the_frames_it_takes(synth_clip):
             time.sleep(0.03)
             return super().__call__(frame)
 
-    out, s = collect(Pipeline(PipelineConfig(), Slow(samples), live=True, source_fps=300), FolderSource(folder / "frames"))
+    # 45 frames offered in 15 ms: far faster than one frame is tracked, so most are dropped
+    out, s = collect(Pipeline(PipelineConfig(), Slow(samples), live=True, source_fps=3000), FolderSource(folder / "frames"))
     decoded = s.times["reading"].count
-    assert s.frames_read == 45 and s.frames_processed < 45
+    assert s.frames_read == 45 and 0 < s.frames_processed < 45
     assert s.frames_processed <= decoded < 45
     assert [r.index for r in out] == sorted(r.index for r in out) and no_pipeline_threads()
 
