@@ -137,3 +137,18 @@ def test_run_writes_all_outputs_or_none(synth_clip, tmp_path):
     with pytest.raises(RuntimeError):
         run_pipeline(str(folder / "frames"), tmp_path / "mine", detector=OracleDetector(samples, fail_at=2))
     assert list((tmp_path / "mine").iterdir()) == []   # a folder that was there stays, empty
+
+
+def test_a_cut_in_the_input_is_counted_in_the_summary(synth_clip, tmp_path):
+    """A folder whose frames jump to another place (here: the clip's frames upside down) ends
+    every target at the jump, and the summary says so."""
+    import cv2
+    folder, samples = synth_clip
+    frames = sorted((folder / "frames").iterdir())[:12]
+    out_dir = tmp_path / "cut"
+    out_dir.mkdir()
+    for k, p in enumerate(frames):
+        img = cv2.imread(str(p))
+        cv2.imwrite(str(out_dir / f"{k:03d}.png"), img if k < 6 else img[::-1])
+    _, s = collect(Pipeline(PipelineConfig(), OracleDetector(samples)), FolderSource(out_dir))
+    assert s.frames_processed == 12 and s.scene_cuts == 1 and s.as_dict()["scene_cuts"] == 1

@@ -161,6 +161,7 @@ def test_a_scene_cut_ends_every_target_and_ignores_detections_from_before_it():
         rec.track(2, elsewhere)
         rec.apply_detection(1, det(100), 2, elsewhere, street)   # late, from the old scene
         assert len(rec.output(2, 2 / 30, elsewhere)) == expected
+        assert rec.scene_cuts == (1 if enabled else 0)
 
 
 def test_scene_cut_detector_ignores_exposure_changes_and_small_moving_lights():

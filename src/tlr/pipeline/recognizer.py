@@ -58,11 +58,13 @@ class Recognizer:
         self.frame_index = -1
         self._scene_cut = SceneCutDetector(config.scene_cut)
         self.scene_start = 0                    # first frame of the current scene
+        self.scene_cuts = 0
 
     def track(self, index: int, frame: np.ndarray) -> None:
         """Step 1: propagate every target into frame ``index`` (after a scene cut: end them all)."""
         if self._scene_cut(frame) and index > self.scene_start:
             self.scene_start = index
+            self.scene_cuts += 1
             for tid in list(self.tracker.ids):
                 self._drop(tid)
             self.buffer.reset()

@@ -68,6 +68,7 @@ class RunSummary:
     detections: int = 0
     wall_s: float = 0.0
     truncated: bool = False
+    scene_cuts: int = 0
     times: dict[str, ThreadTime] = field(default_factory=lambda: {k: ThreadTime() for k in ("reading", "detection", "tracking")})
 
     @property
@@ -78,6 +79,7 @@ class RunSummary:
         return {"mode": self.mode, "frames_read": self.frames_read, "frames_processed": self.frames_processed,
                 "frames_dropped": self.frames_read - self.frames_processed, "detections_run": self.detections,
                 "wall_s": round(self.wall_s, 3), "fps": round(self.fps, 2), "truncated": self.truncated,
+                "scene_cuts": self.scene_cuts,
                 "thread_ms_per_item": {k: round(v.per_item_ms(), 3) for k, v in self.times.items()},
                 "thread_items": {k: v.count for k, v in self.times.items()},
                 "thread_busy_s": {k: round(v.busy_s, 3) for k, v in self.times.items()}}
@@ -380,4 +382,5 @@ class Pipeline:
         if self.errors:
             raise self.errors[0]
         summary.truncated = bool(getattr(source, "truncated", False))
+        summary.scene_cuts = rec.scene_cuts
         return summary
