@@ -63,8 +63,8 @@ def test_live_mode_drops_frames_but_finishes(synth_clip):
 
 
 def test_live_mode_on_a_folder_decodes_only_the_frames_it_takes(synth_clip):
-    """Paced live mode offers a folder's frames undecoded: frames dropped before any thread took
-    them are never decoded (reading's item count is frames decoded)."""
+    """Paced live mode with live_lazy_decode offers a folder's frames undecoded: frames dropped
+    before any thread took them are never decoded (reading's item count is frames decoded)."""
     folder, samples = synth_clip
 
     class Slow(OracleDetector):
@@ -73,7 +73,8 @@ def test_live_mode_on_a_folder_decodes_only_the_frames_it_takes(synth_clip):
             return super().__call__(frame)
 
     # 45 frames offered in 15 ms: far faster than one frame is tracked, so most are dropped
-    out, s = collect(Pipeline(PipelineConfig(), Slow(samples), live=True, source_fps=3000), FolderSource(folder / "frames"))
+    out, s = collect(Pipeline(PipelineConfig(live_lazy_decode=True), Slow(samples), live=True, source_fps=3000),
+                     FolderSource(folder / "frames"))
     decoded = s.times["reading"].count
     assert s.frames_read == 45 and 0 < s.frames_processed < 45
     assert s.frames_processed <= decoded < 45

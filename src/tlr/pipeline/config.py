@@ -57,6 +57,10 @@ class PipelineConfig:
     detect_every: int = 3             # every-frame mode: detect on every n-th frame, track all
     live_detect_every: int = 4        # live mode: detect the newest frame after every n frames tracked
                                       # (1 = a detector that never waits, the paper's loop)
+    live_lazy_decode: bool = False    # live mode from a folder: decode only the frames a thread takes (dropped
+                                      # ones never). Measured: more frames processed, but the tracker, now
+                                      # decoding its own frame, is behind more often and skips windows: synthetic
+                                      # live F1 lower in two runs (README), so off by default
     duplicate_iou: float = 0.5        # two targets overlapping this much are one light: the less confident
                                       # ends (0: never merged)
     min_track_confidence: float = 0.5 # a target whose filter confidence drops below is "not seen" this frame

@@ -209,10 +209,10 @@ class Pipeline:
             tracked = [gap]           # frames tracked since the detector last took one
             tracking_done = threading.Event()
 
-            # paced, the reader offers frames without decoding them (a folder's are decoded by the
-            # thread that takes them, so dropped frames cost nothing); unpaced, it decodes as
-            # fast as it can, which is the pace then
-            lazy = pace > 0
+            # with live_lazy_decode and a pace, the reader offers frames without decoding them (a
+            # folder's are decoded by the thread that takes them, so dropped frames cost nothing);
+            # unpaced, it decodes as fast as it can, which is the pace then
+            lazy = pace > 0 and cfg.live_lazy_decode
             decoded = summary.times["reading"].add
 
             def frame_of(item):
