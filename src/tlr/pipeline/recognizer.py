@@ -62,7 +62,7 @@ class Recognizer:
 
     def track(self, index: int, frame: np.ndarray) -> None:
         """Step 1: propagate every target into frame ``index`` (after a scene cut: end them all)."""
-        if self._scene_cut(frame) and index > self.scene_start:
+        if self._scene_cut(frame):   # never on the first frame
             self.scene_start = index
             self.scene_cuts += 1
             for tid in list(self.tracker.ids):
@@ -141,7 +141,8 @@ class Recognizer:
     def refine(self, index: int, frame: np.ndarray) -> None:
         """Step 3: the detector on a window around each target that no detection of this frame
         touched (the most confident ``roi.max_targets``); the nearest box within ``roi.max_shift``
-        of the target's heights re-centres it (and, with ``roi.update_classes``, renews its class probabilities)."""
+        of the target's heights re-centres it (and, with ``roi.update_classes``, renews its class
+        probabilities)."""
         if self.roi_detector is None:
             return
         rc = self.cfg.roi
