@@ -5,7 +5,7 @@ detector:
   threads: 1               # inference threads (the tracker keeps the other core)
   score_threshold: null    # null = the model's operating point
 tracking:
-  n_particles: 60
+  n_particles: 45          # (60 before: README)
   channels: [hsv, lbp]
 buffer:
   match_distance: 1.0      # box heights
@@ -23,7 +23,9 @@ roi:                       # the detector on a window around each tracked light,
   update_classes: true     # a window's classes replace the target's ...
   class_min_prob: 0.9      # ... when its best class is this sure (0.8: flashing lost)
   confirm_candidates: live # a window on a later frame confirms a candidate (live mode only: measured)
-  skip_when_behind: true   # live mode: no windows on a frame when a newer one is already waiting
+  update_template: false   # a window's box does not renew the appearance template (detections do)
+  keeps_alive: false       # a window finding a target does not count as a confirming detection
+  max_windows_behind: 16   # live mode, when a newer frame is already waiting: this many windows, stalest targets first
 scene_cut:                 # a frame showing another place (video cut, camera restart) ends every target
   enabled: true
   max_correlation: 0.7     # 32x18 grey thumbnails correlating less than this with the previous frame's ...
@@ -41,7 +43,7 @@ state:
   green_min_confidence: 0.6 # ... and below this for GREEN (a wrong GREEN is the worst error)
   flash_min_lit_share: 0.25 # flashing: lit phases last at least this share of the period
 detect_every: 3            # every-frame mode: detect every 3rd frame
-live_detect_every: 4       # live mode: detect the newest frame after every 4 frames tracked
+live_detect_every: 8       # live mode: detect the newest frame after every 8 frames tracked
 live_lazy_decode: false     # live mode from a folder: decode only the frames a thread takes (README: measured)
 duplicate_iou: 0.5         # two targets overlapping this much: the less confident ends
 min_track_confidence: 0.5

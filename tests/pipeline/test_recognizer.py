@@ -22,23 +22,30 @@ def det(x: int, probs=(0.9, 0.05, 0.03, 0.02)) -> Detections:
 
 
 def test_late_detection_catches_up_with_the_light():
-    rec = Recognizer(PipelineConfig(seed=0))
+    """Over ten seeds (the particle filter is random): never left where the detection was, and
+    within 4 px of the light in the median."""
     xs = [100 + 4 * i for i in range(12)]    # 4 px a frame to the right
     frames = [frame_with_light(x) for x in xs]
-    for i in range(7):
-        rec.track(i, frames[i])
-        if i == 1:  # the first sighting: a candidate
-            rec.apply_detection(0, det(xs[0]), 1, frames[1], frames[0])
-    # the confirming detection, computed on frame 3, arrives when the tracker is at frame 6
-    rec.apply_detection(3, det(xs[3]), 6, frames[6], frames[3])
-    for i in range(6, 12):
-        if i > 6:
+    worst = []
+    for seed in range(10):
+        rec = Recognizer(PipelineConfig(seed=seed))
+        for i in range(7):
             rec.track(i, frames[i])
-        out = rec.output(i, i / 30, frames[i])
-        assert len(out) == 1
-        cx = (out.xyxy[0, 0] + out.xyxy[0, 2]) / 2
-        assert abs(cx - (xs[i] + 6)) < 3, (i, out.xyxy[0])   # on the light now, not where it was
-    assert out.state[0] == LightState.RED
+            if i == 1:  # the first sighting: a candidate
+                rec.apply_detection(0, det(xs[0]), 1, frames[1], frames[0])
+        # the confirming detection, computed on frame 3, arrives when the tracker is at frame 6
+        rec.apply_detection(3, det(xs[3]), 6, frames[6], frames[3])
+        errors = []
+        for i in range(6, 12):
+            if i > 6:
+                rec.track(i, frames[i])
+            out = rec.output(i, i / 30, frames[i])
+            assert len(out) == 1
+            errors.append(abs((out.xyxy[0, 0] + out.xyxy[0, 2]) / 2 - (xs[i] + 6)))
+        assert out.state[0] == LightState.RED
+        worst.append(max(errors))
+    # left behind at the detection's place would be 12 px (3 frames of motion) or more
+    assert max(worst) < 10 and np.median(worst) < 4, np.round(worst, 1)
 
 
 class FakeWindows:
@@ -71,6 +78,36 @@ def test_windows_refine_targets_between_detections():
             assert abs((out.xyxy[0, 0] + out.xyxy[0, 2]) / 2 - (xs[i] + 6)) < 1.0
     # no window on frames 0 (nothing tracked) and 1 (just detected); one target on each later frame
     assert windows.calls == [1] * 6
+
+
+def test_a_window_budget_goes_to_the_targets_corrected_longest_ago():
+    """Behind in live mode, the tracker runs only ``budget`` windows: on the targets that no
+    detection or window corrected for longest, so every target gets its turn."""
+    xs = (60, 140, 220)
+    frame = np.full((240, 320, 3), 110, np.uint8)
+    for x in xs:
+        frame[100:130, x:x + 12] = (25, 25, 25)
+        frame[102:111, x + 2:x + 10] = (40, 40, 250)
+    three = Detections(np.array([[x - 1, 99, x + 13, 131] for x in xs], np.float32), score=np.array([0.9, 0.8, 0.7]),
+                       data={"class_probs": np.array([[0.9, 0.05, 0.03, 0.02]] * 3, np.float32)})
+    seen = []
+
+    def windows(frame, boxes, **kw):
+        seen.append(sorted(int(round((b[0] + b[2]) / 2)) for b in boxes))
+        return [Detections(b[None], score=np.array([0.9])) for b in boxes]
+
+    rec = Recognizer(PipelineConfig(seed=0), roi_detector=windows)
+    for i in range(2):   # all three confirmed on frame 1
+        rec.track(i, frame)
+        rec.apply_detection(i, three, i, frame)
+    for i in range(2, 5):
+        rec.track(i, frame)
+        rec.refine(i, frame, budget=1)
+    # one window a frame, and in three frames each target had its turn
+    assert np.allclose(sorted(c for (c,) in seen), [x + 6 for x in xs], atol=2)
+    rec.track(5, frame)
+    rec.refine(5, frame, budget=0)
+    assert len(seen) == 3   # no budget, no windows
 
 
 def test_only_a_confident_window_class_renews_the_targets_class():

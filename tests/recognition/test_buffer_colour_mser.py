@@ -85,3 +85,17 @@ def test_detector_outweighs_an_orange_looking_red_lamp():
     assert int(np.argmax(hue_only)) == 1
     p = light_colour(frame, box, np.array([0.8, 0.15, 0.03, 0.02]))
     assert int(np.argmax(p)) == 0, p
+
+
+def test_a_window_sighting_keeps_a_target_that_detections_miss():
+    """A target that a window found since the previous detection round is not counted missed by
+    it; without sightings it leaves after max_misses rounds as before."""
+    b = InterFrameBuffer(BufferConfig(max_misses=2))
+    tracks = {7: BOX[0]}
+    nothing = (np.zeros((0, 4)), np.zeros(0), tracks)
+    b.step(BOX, np.array([0.9]), tracks)
+    for _ in range(3):
+        b.seen(7)
+        assert b.step(*nothing).gone == []
+    assert b.step(*nothing).gone == []       # the first round without a sighting: one miss
+    assert b.step(*nothing).gone == [7]

@@ -83,6 +83,21 @@ def test_correct_recentres_and_keeps_particles_in_step():
     assert f.s1.shape == f.s2.shape == (f.cfg.n_particles, 5)
 
 
+def test_correct_can_leave_the_template_alone():
+    """A correction blends the template towards the new box's appearance unless told not to
+    (windows re-centre a target every frame; renewing the template there costs and gains nothing)."""
+    frames, boxes = moving_light(3)
+    green = frames[2].copy()
+    x1, y1, x2, y2 = (int(v) for v in boxes[2])
+    green[y1:y2, x1:x2] = (40, 220, 40)
+    for update, changed in ((False, False), (True, True)):
+        f = ICFT(frames[0], boxes[0], rng=np.random.default_rng(0))
+        before = f.template.hue.copy()
+        f.correct(green, boxes[2], update_template=update)
+        assert np.allclose(f.box, boxes[2], atol=0.5)
+        assert (not np.allclose(f.template.hue, before)) == changed
+
+
 def test_multitracker_ids_are_stable_and_never_reused():
     frames, boxes = moving_light(6)
     mt = MultiTracker(seed=0)

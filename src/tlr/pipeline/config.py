@@ -41,13 +41,19 @@ class RoiConfig:
     confirm_candidates: str = "live"  # a candidate (one detection so far) that a window finds again on a later
                                       # frame enters tracking then, not at the next full-frame detection:
                                       # "live" (measured: helps there, costs precision in every-frame), "always", "never"
-    skip_when_behind: bool = True     # live mode: no windows on a frame when a newer one is already waiting
+    update_template: bool = False     # a window's box also renews the target's appearance template (measured: the
+                                      # same accuracy, 1 ms a frame slower on a dense drive; detections still renew it)
+    keeps_alive: bool = False         # a window that finds a target counts for the buffer as a detection that
+                                      # confirmed it (measured: recall up, precision down, F1 the same)
+    max_windows_behind: int = 16      # live mode, on a frame when a newer one is already waiting: at most this many
+                                      # windows, on the targets corrected longest ago first (0: none, the
+                                      # previous behaviour; measured in the README)
 
 
 @dataclass(frozen=True)
 class PipelineConfig:
     detector: DetectorRunConfig = field(default_factory=DetectorRunConfig)
-    tracking: ICFTConfig = field(default_factory=lambda: ICFTConfig(n_particles=60))
+    tracking: ICFTConfig = field(default_factory=lambda: ICFTConfig(n_particles=45))   # (60 before: README)
     buffer: BufferConfig = field(default_factory=BufferConfig)
     mser: MserConfig = field(default_factory=MserConfig)
     roi: RoiConfig = field(default_factory=RoiConfig)
@@ -55,7 +61,7 @@ class PipelineConfig:
     colour: ColourConfig = field(default_factory=ColourConfig)
     state: StateConfig = field(default_factory=StateConfig)
     detect_every: int = 3             # every-frame mode: detect on every n-th frame, track all
-    live_detect_every: int = 4        # live mode: detect the newest frame after every n frames tracked
+    live_detect_every: int = 8        # live mode: detect the newest frame after every n frames tracked
                                       # (1 = a detector that never waits, the paper's loop)
     live_lazy_decode: bool = False    # live mode from a folder: decode only the frames a thread takes (dropped
                                       # ones never). Measured: more frames processed, but the tracker, now

@@ -48,6 +48,7 @@ class Recognizer:
             raise TlrError(f"roi.confirm_candidates must be live, always or never, got {mode!r}")
         self._window_confirms = mode == "always" or (mode == "live" and live)
         self._fresh: set[int] = set()   # targets a detection of this very frame corrected or started
+        self.corrected: dict[int, int] = {}   # target -> the last frame a detection or window corrected it on
         self.tracker = MultiTracker(config=config.tracking, seed=config.seed)
         self.buffer = InterFrameBuffer(config.buffer)
         self.filters: dict[int, LightStateFilter] = {}
@@ -105,6 +106,7 @@ class Recognizer:
         for tid, di in decision.corrections:
             if det_index == index:
                 self._fresh.add(tid)
+            self.corrected[tid] = det_index
             box = dets.xyxy[di].copy()
             if tid in now and tid in then:
                 shift = xyxy_to_cxcywh(now[tid][None])[0, :2] - xyxy_to_cxcywh(then[tid][None])[0, :2]
@@ -138,18 +140,24 @@ class Recognizer:
         self.current = self.tracker.boxes()
         self._remember(index)
 
-    def refine(self, index: int, frame: np.ndarray) -> None:
+    def refine(self, index: int, frame: np.ndarray, budget: int | None = None) -> None:
         """Step 3: the detector on a window around each target that no detection of this frame
-        touched (the most confident ``roi.max_targets``); the nearest box within ``roi.max_shift``
-        of the target's heights re-centres it (and, with ``roi.update_classes``, renews its class
+        touched (at most ``roi.max_targets``, or ``budget`` windows when given: those corrected
+        longest ago first, then the most confident); the nearest box within ``roi.max_shift`` of
+        the target's heights re-centres it (and, with ``roi.update_classes``, renews its class
         probabilities)."""
         if self.roi_detector is None:
             return
         rc = self.cfg.roi
+        limit = rc.max_targets if budget is None else min(budget, rc.max_targets)
+        if limit <= 0:
+            return
         cur = self.tracker.boxes()
-        todo = [k for k in np.argsort(-cur.score, kind="stable") if int(cur.track_id[k]) not in self._fresh][: rc.max_targets]
+        last = np.array([self.corrected.get(int(t), -1) for t in cur.track_id], np.int64)
+        order = np.lexsort((-cur.score, last)) if budget is not None else np.argsort(-cur.score, kind="stable")
+        todo = [k for k in order if int(cur.track_id[k]) not in self._fresh][:limit]
         cands, cand_frames = self.buffer.candidates() if self._window_confirms else (np.zeros((0, 4), np.float32), [])
-        later = [c for c in range(len(cands)) if cand_frames[c] < index][: rc.max_targets]
+        later = [c for c in range(len(cands)) if cand_frames[c] < index][:limit]
         if not todo and not later:
             return
         boxes = np.concatenate([cur.xyxy[todo].reshape(-1, 4), cands[later].reshape(-1, 4)]).astype(np.float32)
@@ -169,7 +177,10 @@ class Recognizer:
             box = self._clip(d.xyxy[j], frame)
             if not _usable(box):
                 continue
-            self.tracker.correct(tid, frame, box)
+            self.tracker.correct(tid, frame, box, update_template=rc.update_template)
+            self.corrected[tid] = index
+            if rc.keeps_alive:
+                self.buffer.seen(tid)
             probs = d.data.get("class_probs")
             if rc.update_classes and probs is not None and float(probs[j].max()) >= rc.class_min_prob:
                 self.det_probs[tid] = probs[j]
@@ -206,6 +217,7 @@ class Recognizer:
 
     def _start(self, seen: np.ndarray, box: np.ndarray, at: np.ndarray, v: np.ndarray, probs, index: int) -> int:
         tid = self.tracker.add(seen, box, at=at, velocity=(float(v[0]), float(v[1])))
+        self.corrected[tid] = index
         self.filters[tid] = LightStateFilter(self.cfg.state)
         self.first_frame[tid] = index
         if probs is not None:
@@ -238,7 +250,7 @@ class Recognizer:
 
     def _drop(self, tid: int) -> None:
         self.tracker.remove(tid)
-        for d in (self.filters, self.det_probs, self.first_frame):
+        for d in (self.filters, self.det_probs, self.first_frame, self.corrected):
             d.pop(tid, None)
 
     def output(self, index: int, t: float, frame: np.ndarray) -> Detections:

@@ -4,7 +4,8 @@ After each detection, every detected box is compared by centre distance with eve
 target. A box near a target corrects it. A box near no target is a *candidate*: it is not
 tracked yet; if the next detection finds it again, it enters tracking, otherwise it is
 dropped (a single-detection false positive). A target that ``max_misses`` consecutive
-detections fail to confirm leaves tracking.
+detections fail to confirm leaves tracking; a target that a window around it found since the
+previous detection (``seen``) is not counted as missed by that detection.
 """
 
 from __future__ import annotations
@@ -65,6 +66,12 @@ class InterFrameBuffer:
         self._hits = np.zeros(0, np.int64)
         self._frames = np.zeros(0, np.int64)
         self._misses: dict[int, int] = {}
+        self._seen: set[int] = set()   # targets a window found since the last detection round
+
+    def seen(self, track_id: int) -> None:
+        """A window around ``track_id`` found it: the next detection round does not count it missed."""
+        self._seen.add(track_id)
+        self._misses[track_id] = 0
 
     def step(self, detections: np.ndarray, scores: np.ndarray, tracks: dict[int, np.ndarray],
              frame_index: int = 0) -> BufferDecision:
@@ -87,7 +94,7 @@ class InterFrameBuffer:
             self._misses[ids[ti]] = 0
         # 2. targets no detection confirmed: count a miss, leave after max_misses
         for t in ids:
-            if t not in confirmed:
+            if t not in confirmed and t not in self._seen:
                 self._misses[t] = self._misses.get(t, 0) + 1
                 if self._misses[t] >= c.max_misses:
                     out.gone.append(t)
@@ -95,6 +102,7 @@ class InterFrameBuffer:
         for t in list(self._misses):
             if t not in tracks:
                 self._misses.pop(t)
+        self._seen.clear()
         # 3. the rest are candidates: confirmed by the previous round's candidates, or new ones
         rest = [di for di in range(len(dets)) if di not in matched_dets]
         rest_boxes = dets[rest]
@@ -128,6 +136,8 @@ class InterFrameBuffer:
         self._hits = np.zeros(0, np.int64)
         self._frames = np.zeros(0, np.int64)
         self._misses.clear()
+        self._seen.clear()
 
     def forget(self, track_id: int) -> None:
         self._misses.pop(track_id, None)
+        self._seen.discard(track_id)

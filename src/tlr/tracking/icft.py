@@ -174,9 +174,11 @@ class ICFT:
         self.s1[:, pf.A] = np.maximum(self.s1[:, pf.A], 0.2)
         return self.box, self.confidence
 
-    def correct(self, frame: np.ndarray, box: np.ndarray, at: np.ndarray | None = None) -> None:
+    def correct(self, frame: np.ndarray, box: np.ndarray, at: np.ndarray | None = None, *,
+                update_template: bool = True) -> None:
         """Re-centre on a detection: particles around ``box`` keeping the current velocity, and the
-        template blended towards the detection's features (a light changes colour).
+        template blended towards the detection's features (a light changes colour; with
+        ``update_template=False`` the template stays, which saves computing the box's features).
 
         ``at`` (xyxy), when given, is where the particles go instead of ``box``: for a detection
         computed on an earlier ``frame``, the features come from the pixels the detector saw and
@@ -185,13 +187,14 @@ class ICFT:
         box = check_box(box, frame.shape, 1.0)
         velocity = (self.s1 - self.s2).mean(0)
         velocity[[pf.H, pf.W, pf.A]] = 0.0
-        new = self._features(frame, box[None].astype(np.float32)).take(0)
         cx, cy, w, h = xyxy_to_cxcywh((box if at is None else check_box(at, frame.shape, 1.0))[None])[0]
-        r = self.cfg.template_rate
-        for name in ("hue", "sat", "lbp", "hog"):
-            old, fresh = getattr(self.template, name), getattr(new, name)
-            if old is not None:
-                setattr(self.template, name, (1 - r) * old + r * fresh)
+        if update_template:
+            new = self._features(frame, box[None].astype(np.float32)).take(0)
+            r = self.cfg.template_rate
+            for name in ("hue", "sat", "lbp", "hog"):
+                old, fresh = getattr(self.template, name), getattr(new, name)
+                if old is not None:
+                    setattr(self.template, name, (1 - r) * old + r * fresh)
         self._init_particles(np.array([cx, cy, w, h]), velocity)
         self.estimate = np.array([cx, cy, h, w, 1.0])
         self.lost = False

@@ -62,11 +62,13 @@ class MultiTracker:
                           data={"age": np.asarray([self._age[t] for t in ids], np.int64),
                                 "lost": np.asarray([self._filters[t].lost for t in ids], bool)})
 
-    def correct(self, track_id: int, frame: np.ndarray, box: np.ndarray, at: np.ndarray | None = None) -> None:
-        """Re-centre ``track_id`` on ``box`` detected in ``frame`` (particles at ``at`` if given)."""
+    def correct(self, track_id: int, frame: np.ndarray, box: np.ndarray, at: np.ndarray | None = None, *,
+                update_template: bool = True) -> None:
+        """Re-centre ``track_id`` on ``box`` detected in ``frame`` (particles at ``at`` if given;
+        the template blended towards the box's appearance unless ``update_template`` is False)."""
         if track_id not in self._filters:
             raise TlrError(f"no target with track id {track_id}")
-        self._filters[track_id].correct(frame, box, at)
+        self._filters[track_id].correct(frame, box, at, update_template=update_template)
 
     def remove(self, track_id: int) -> None:
         self._filters.pop(track_id, None)
