@@ -44,6 +44,7 @@ state:
   flash_min_lit_share: 0.25 # flashing: lit phases last at least this share of the period
 detect_every: 3            # every-frame mode: detect every 3rd frame
 live_detect_every: 8       # live mode: detect the newest frame after every 8 frames tracked
+live_detect_when_idle: false # ... or also whenever the tracker has caught up and waits (README: measured)
 live_lazy_decode: false     # live mode from a folder: decode only the frames a thread takes (README: measured)
 duplicate_iou: 0.5         # two targets overlapping this much: the less confident ends
 min_track_confidence: 0.5

@@ -93,6 +93,18 @@ def test_live_detector_waits_for_the_tracker(synth_clip):
     assert any(len(r.lights) for r in out) and no_pipeline_threads()
 
 
+def test_live_detector_uses_the_tracker_idle_time_when_asked(synth_clip):
+    """``live_detect_when_idle``: a source slower than the pipeline leaves the tracker waiting,
+    and the detector then takes frames without waiting for `live_detect_every` tracked frames."""
+    folder, samples = synth_clip
+    det = OracleDetector(samples)
+    cfg = PipelineConfig(live_detect_every=8, live_detect_when_idle=True)
+    out, s = collect(Pipeline(cfg, det, live=True, source_fps=20), FolderSource(folder / "frames"))
+    assert s.frames_processed >= 30 and s.detections == det.calls
+    assert s.detections > s.frames_processed // 2     # 8-frame turns alone would allow at most 6
+    assert any(len(r.lights) for r in out) and no_pipeline_threads()
+
+
 def test_detector_exception_stops_the_pipeline(synth_clip):
     folder, samples = synth_clip
     pipe = Pipeline(PipelineConfig(), OracleDetector(samples, fail_at=3))

@@ -63,6 +63,9 @@ class PipelineConfig:
     detect_every: int = 3             # every-frame mode: detect on every n-th frame, track all
     live_detect_every: int = 8        # live mode: detect the newest frame after every n frames tracked
                                       # (1 = a detector that never waits, the paper's loop)
+    live_detect_when_idle: bool = False  # live mode: the detector also takes the newest frame whenever the tracker has
+                                      # finished it and waits for the source (a source slower than the pipeline).
+                                      # Measured: synthetic recall up, real precision down (README), so off
     live_lazy_decode: bool = False    # live mode from a folder: decode only the frames a thread takes (dropped
                                       # ones never). Measured: more frames processed, but the tracker, now
                                       # decoding its own frame, is behind more often and skips windows: synthetic

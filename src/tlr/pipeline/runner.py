@@ -4,7 +4,8 @@
   dropped, as in a car), paced at ``source_fps``; in *every-frame* mode it feeds bounded queues.
 * **detection** runs the CNN: live, on the newest frame once the tracker has processed
   ``live_detect_every`` frames since the detector's last one (1: a loop on the newest frame, as in
-  the paper); every-frame, on every ``detect_every``-th frame, running ahead of the tracker. Results
+  the paper), or (``live_detect_when_idle``) sooner when the tracker has caught up with the source
+  and waits for a frame; every-frame, on every ``detect_every``-th frame, running ahead of the tracker. Results
   are stamped with their frame.
 * **tracking** owns the ``Recognizer``: propagates every target on each frame it takes, applies
   each detection (reconciled with the targets' state on the detection's frame), and emits the
@@ -207,7 +208,13 @@ class Pipeline:
             gap = cfg.live_detect_every
             turn = threading.Condition()
             tracked = [gap]           # frames tracked since the detector last took one
+            tracker_at = [-1]         # the last frame the tracker finished
             tracking_done = threading.Event()
+
+            def tracker_idle() -> bool:
+                """The tracker has finished the newest frame offered: it waits for the source, and
+                the cores are free for a detection (a source slower than the pipeline)."""
+                return cfg.live_detect_when_idle and tracker_at[0] >= slot.newest()
 
             # with live_lazy_decode and a pace, the reader offers frames without decoding them (a
             # folder's are decoded by the thread that takes them, so dropped frames cost nothing);
@@ -234,7 +241,7 @@ class Pipeline:
                 last = -1
                 while not self.stop.is_set():
                     with turn:  # the detector yields the cores until the tracker has moved on
-                        while tracked[0] < gap and not (self.stop.is_set() or tracking_done.is_set()):
+                        while tracked[0] < gap and not (self.stop.is_set() or tracking_done.is_set() or tracker_idle()):
                             turn.wait(POLL_S)
                         tracked[0] = 0
                     if tracking_done.is_set():
@@ -275,6 +282,7 @@ class Pipeline:
                         summary.times["tracking"].add(time.perf_counter() - t0)
                         with turn:
                             tracked[0] += 1
+                            tracker_at[0] = i
                             turn.notify_all()
                         if not self._put(out_q, FrameResult(i, t, lights, frame if self.keep_frames else None)):
                             return
