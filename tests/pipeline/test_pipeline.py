@@ -165,3 +165,15 @@ def test_a_cut_in_the_input_is_counted_in_the_summary(synth_clip, tmp_path):
         cv2.imwrite(str(out_dir / f"{k:03d}.png"), img if k < 6 else img[::-1])
     _, s = collect(Pipeline(PipelineConfig(), OracleDetector(samples)), FolderSource(out_dir))
     assert s.frames_processed == 12 and s.scene_cuts == 1 and s.as_dict()["scene_cuts"] == 1
+
+
+def test_the_documented_config_file_holds_the_defaults():
+    """configs/pipeline.yaml documents the defaults: loading it must give them, field for field."""
+    from pathlib import Path
+
+    import yaml
+
+    from tlr.config import from_dict
+
+    path = Path(__file__).resolve().parents[2] / "configs" / "pipeline.yaml"
+    assert from_dict(PipelineConfig, yaml.safe_load(path.read_text()), str(path)) == PipelineConfig()

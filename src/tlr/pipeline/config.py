@@ -24,7 +24,8 @@ class DetectorRunConfig:
 class RoiConfig:
     """Refinement between full-frame detections (ours; production stacks detect in regions of
     interest): every frame, the detector runs on a small window around each tracked light, and
-    a box it finds there re-centres the target. Lifetime stays with the inter-frame buffer."""
+    a box it finds there re-centres the target. Lifetime stays with the inter-frame buffer
+    (unless ``keeps_alive``)."""
 
     enabled: bool = True
     size: int = 96                    # window side in network pixels (a multiple of 32)
@@ -67,9 +68,8 @@ class PipelineConfig:
                                       # finished it and waits for the source (a source slower than the pipeline).
                                       # Measured: synthetic recall up, real precision down (README), so off
     live_lazy_decode: bool = False    # live mode from a folder: decode only the frames a thread takes (dropped
-                                      # ones never). Measured: more frames processed, but the tracker, now
-                                      # decoding its own frame, is behind more often and skips windows: synthetic
-                                      # live F1 lower in two runs (README), so off by default
+                                      # ones never). Measured: the decoding moves onto the tracking thread, the
+                                      # critical path: fewer frames and lower live F1 (README), so off by default
     duplicate_iou: float = 0.5        # two targets overlapping this much are one light: the less confident
                                       # ends (0: never merged)
     min_track_confidence: float = 0.5 # a target whose filter confidence drops below is "not seen" this frame
