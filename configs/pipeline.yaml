@@ -17,6 +17,7 @@ roi:                       # the detector on a window around each tracked light,
   enabled: true
   size: 96                 # window side in network pixels (multiple of 32)
   context: 3.0             # window side >= this many times the light's long side
+  zoom: 1.25               # windows up to 1.25x finer than the full frame, never finer than native pixels
   max_targets: 16
   max_shift: 1.0           # a window's nearest box re-centres the target within this many box heights
   score_threshold: null    # null = the model's operating point

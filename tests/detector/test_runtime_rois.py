@@ -53,3 +53,27 @@ def test_windows_find_the_lights_the_frame_detection_finds(backend):
     assert det.detect_rois(frame, np.zeros((0, 4))) == []
     with pytest.raises(TlrError, match="multiple of 32"):
         det.detect_rois(frame, rough, size=100)
+
+
+def test_zoomed_windows_look_at_a_shrunk_frame_in_its_own_pixels(monkeypatch):
+    """The full frame is shrunk to the network's input (1280x720 -> 1024x576); a window with
+    zoom 1.25 looks at the frame's own pixels (never finer), and still finds a small head."""
+    import tlr.detector.runtime as runtime
+
+    scales = []
+
+    def window(*args):
+        scales.append(args[2])
+        return Window(*args)
+
+    monkeypatch.setattr(runtime, "Window", window)
+    det = DetectorRuntime(threads=1)
+    frame, truth = scene(14)
+    for zoom, scale in ((1.0, 0.8), (1.25, 1.0), (2.0, 1.0)):
+        scales.clear()
+        found = det.detect_rois(frame, truth + np.array([2, -1, 2, -1], np.float32), zoom=zoom)
+        assert np.allclose(scales, scale)
+        if zoom == 1.25:
+            assert all(len(d) and iou_matrix(t[None], d.xyxy).max() >= 0.5 for t, d in zip(truth, found))
+    with pytest.raises(TlrError, match="zoom"):
+        det.detect_rois(frame, truth, zoom=0.5)

@@ -145,12 +145,14 @@ class DetectorRuntime:
                            nms_iou=self.nms_iou, max_detections=self.max_detections)
 
     def detect_rois(self, frame: np.ndarray, boxes: np.ndarray, *, size: int = 96, context: float = 3.0,
-                    score_threshold: float | None = None) -> list[Detections]:
+                    score_threshold: float | None = None, zoom: float = 1.0) -> list[Detections]:
         """Detect inside a square window around each of ``boxes`` (xyxy, frame pixels): one batch
         of ``size`` x ``size`` network inputs. A window is ``context`` times the box's long side,
-        and never smaller than ``size`` network pixels at the full frame's scale, so a small light
-        is seen at the scale the detector was trained for. Returns one ``Detections`` per box, in
-        frame pixels. Thread-safe against ``__call__`` (its own compiled model and request)."""
+        and never smaller than ``size`` network pixels at ``zoom`` times the full frame's scale
+        (but never finer than the frame's own pixels where the full frame is shrunk), so a small
+        light is seen at least as sharply as in a full-frame detection. Returns one ``Detections``
+        per box, in frame pixels. Thread-safe against ``__call__`` (its own compiled model and
+        request)."""
         if not self.roi_capable:
             raise TlrError(f"{self.path}: fixed input size; windows around tracks need a model exported "
                            "with dynamic axes (re-export it with 'tlr export')")
@@ -162,10 +164,13 @@ class DetectorRuntime:
         if frame.ndim == 2:
             frame = np.repeat(frame[..., None], 3, axis=2)
         H, W = frame.shape[:2]
+        if zoom < 1.0:
+            raise TlrError(f"window zoom must be >= 1, got {zoom}")
         full = Letterbox.fit(W, H, self.input_width, self.input_height).scale
+        finest = min(full * zoom, max(full, 1.0))   # network pixels per frame pixel, at most
         windows, crops = [], []
         for x1, y1, x2, y2 in boxes:
-            side = max(size / full, context * max(x2 - x1, y2 - y1))
+            side = max(size / finest, context * max(x2 - x1, y2 - y1))
             win = Window((x1 + x2 - side) / 2, (y1 + y2 - side) / 2, size / side, W, H)
             windows.append(win)
             crops.append(win.apply(frame, size))

@@ -30,6 +30,9 @@ class RoiConfig:
     enabled: bool = True
     size: int = 96                    # window side in network pixels (a multiple of 32)
     context: float = 3.0              # window side >= this many times the light's long side
+    zoom: float = 1.25                # windows up to this many times finer than the full-frame detection (never
+                                      # finer than the frame's own pixels where the full frame is shrunk; 1280x720:
+                                      # native pixels; within the training scale jitter; measured in the README)
     max_targets: int = 16             # per frame, the most confident targets get a window
     max_shift: float = 1.0            # a window's nearest box re-centres the target if their centres are at
                                       # most this many box heights apart (as the buffer matches; measured

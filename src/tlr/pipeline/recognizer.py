@@ -37,7 +37,7 @@ HISTORY_FRAMES = 120
 
 
 class Recognizer:
-    """``roi_detector(frame, boxes, size=, context=, score_threshold=) -> list[Detections]``
+    """``roi_detector(frame, boxes, size=, context=, score_threshold=, zoom=) -> list[Detections]``
     (``DetectorRuntime.detect_rois``) enables ``refine``; without it ``refine`` does nothing."""
 
     def __init__(self, config: PipelineConfig, roi_detector=None, live: bool = False):
@@ -161,7 +161,8 @@ class Recognizer:
         if not todo and not later:
             return
         boxes = np.concatenate([cur.xyxy[todo].reshape(-1, 4), cands[later].reshape(-1, 4)]).astype(np.float32)
-        found = self.roi_detector(frame, boxes, size=rc.size, context=rc.context, score_threshold=rc.score_threshold)
+        found = self.roi_detector(frame, boxes, size=rc.size, context=rc.context, score_threshold=rc.score_threshold,
+                                  zoom=rc.zoom)
         self._confirm_candidates(index, frame, cands, cand_frames, later, found[len(todo):])
         for k, d in zip(todo, found[: len(todo)]):
             if len(d) == 0:
