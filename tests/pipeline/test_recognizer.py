@@ -2,7 +2,9 @@
 must start its target from the pixels it was found on, then catch up with the light."""
 
 import numpy as np
+import pytest
 
+from tlr.errors import TlrError
 from tlr.pipeline.config import PipelineConfig, RoiConfig
 from tlr.pipeline.recognizer import Recognizer
 from tlr.types import Detections, LightState
@@ -242,3 +244,9 @@ def test_a_window_recentres_a_tiny_target_that_drifted_but_not_onto_a_neighbour(
         assert np.allclose(after, window.xyxy[0], atol=0.5) == moved, (dx, before, after)
         if not moved:
             assert np.allclose(after, before)
+
+
+@pytest.mark.parametrize("roi, message", [(RoiConfig(zoom=0.5), "roi.zoom"), (RoiConfig(max_windows_behind=-1), "max_windows_behind")])
+def test_invalid_window_options_are_refused_up_front(roi, message):
+    with pytest.raises(TlrError, match=message):
+        Recognizer(PipelineConfig(roi=roi))

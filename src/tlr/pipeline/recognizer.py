@@ -47,6 +47,10 @@ class Recognizer:
         if mode not in ("live", "always", "never"):
             raise TlrError(f"roi.confirm_candidates must be live, always or never, got {mode!r}")
         self._window_confirms = mode == "always" or (mode == "live" and live)
+        if config.roi.zoom < 1.0:
+            raise TlrError(f"roi.zoom must be >= 1, got {config.roi.zoom}")
+        if config.roi.max_windows_behind < 0:
+            raise TlrError(f"roi.max_windows_behind must be >= 0, got {config.roi.max_windows_behind}")
         self._fresh: set[int] = set()   # targets a detection of this very frame corrected or started
         self.corrected: dict[int, int] = {}   # target -> the last frame a detection or window corrected it on
         self.tracker = MultiTracker(config=config.tracking, seed=config.seed)
