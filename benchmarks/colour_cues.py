@@ -22,19 +22,17 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _machine import describe  # noqa: E402
+from _machine import describe, pipeline_drive  # noqa: E402
 
 from tlr.datasets import filter_split, read_dataset  # noqa: E402
 from tlr.detector.runtime import DetectorRuntime  # noqa: E402
 from tlr.eval.detection import match_image  # noqa: E402
 from tlr.io.files import read_image  # noqa: E402
 from tlr.recognition.colour import ColourConfig, light_colour  # noqa: E402
-from tlr.synth.generator import SynthConfig, write_synth  # noqa: E402
 from tlr.types import LightState  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data"
-CACHE = ROOT / "benchmarks" / ".cache"
 
 # (hue, position, detector) exponents; None = the cue is left out
 VARIANTS = {
@@ -61,10 +59,7 @@ def sets():
         out.append(("udacity_site (train)", read_dataset(SHARED / "udacity_site" / "labels.csv")))
     synth = []
     for seed in (21, 22, 23, 24):
-        folder = CACHE / f"pipe_synth_{seed}_300"
-        if not (folder / "labels.csv").exists():
-            write_synth(SynthConfig(frames=300, seed=seed, flashing_prob=0.2), folder)
-        synth += read_dataset(folder / "labels.csv")[::3]
+        synth += read_dataset(pipeline_drive(seed) / "labels.csv")[::3]
     out.append(("synthetic drives", synth))
     return out
 

@@ -24,7 +24,7 @@ from pathlib import Path
 import yaml
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _machine import describe  # noqa: E402
+from _machine import describe, pipeline_drive  # noqa: E402
 
 from tlr.config import from_dict, to_dict  # noqa: E402
 from tlr.datasets import read_dataset  # noqa: E402
@@ -33,11 +33,9 @@ from tlr.io.sources import FolderSource  # noqa: E402
 from tlr.pipeline.config import PipelineConfig  # noqa: E402
 from tlr.pipeline.recognizer import Recognizer  # noqa: E402
 from tlr.pipeline.run import make_detector  # noqa: E402
-from tlr.synth.generator import SynthConfig, write_synth  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data"
-CACHE = ROOT / "benchmarks" / ".cache"
 # (name, skip, lag, gap, live): every-frame mode as it runs, then live-like scheduling
 SCHEDULES = [("every-frame", 1, 0, 3, False), ("every 2nd frame", 2, 0, 4, True),
              ("every 2nd frame, detections 2 frames late", 2, 2, 4, True)]
@@ -48,9 +46,7 @@ def sequences(frames: int):
     if (SHARED / "udacity_site").exists():
         out.append(("udacity_site", read_dataset(SHARED / "udacity_site" / "labels.csv"), SHARED / "udacity_site" / "frames"))
     for seed in (21, 22, 23, 24):   # the drives of pipeline_speed.py
-        folder = CACHE / f"pipe_synth_{seed}_{frames}"
-        if not (folder / "labels.csv").exists():
-            write_synth(SynthConfig(frames=frames, seed=seed, flashing_prob=0.2), folder)
+        folder = pipeline_drive(seed, frames)
         out.append((f"synthetic seed {seed}", read_dataset(folder / "labels.csv"), folder / "frames"))
     return out
 

@@ -17,13 +17,12 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _machine import describe  # noqa: E402
-from pipeline_speed import CACHE, Cycling, rss_mb  # noqa: E402
+from _machine import describe, pipeline_drive  # noqa: E402
+from pipeline_speed import Cycling, rss_mb  # noqa: E402
 
 from tlr.pipeline.config import PipelineConfig  # noqa: E402
 from tlr.pipeline.run import make_detector  # noqa: E402
 from tlr.pipeline.runner import Pipeline  # noqa: E402
-from tlr.synth.generator import SynthConfig, write_synth  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -33,9 +32,7 @@ def main():
     ap.add_argument("--frames", type=int, default=100_000)
     ap.add_argument("--every", type=int, default=1000, help="sample resident memory every N frames")
     args = ap.parse_args()
-    folder = CACHE / "pipe_synth_24_300"
-    if not (folder / "labels.csv").exists():
-        write_synth(SynthConfig(frames=300, seed=24, flashing_prob=0.2), folder)
+    folder = pipeline_drive(24)
     cfg = PipelineConfig()
     det = make_detector(cfg)
     src = Cycling(folder / "frames", args.frames)

@@ -18,18 +18,16 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _machine import describe  # noqa: E402
+from _machine import describe, pipeline_drive  # noqa: E402
 
 from tlr.datasets import read_dataset  # noqa: E402
 from tlr.eval.pipeline import evaluate_pipeline, save_thread_plot, t_test  # noqa: E402
 from tlr.io.sources import FolderSource, FrameSource  # noqa: E402
 from tlr.pipeline.config import PipelineConfig  # noqa: E402
 from tlr.pipeline.run import make_detector  # noqa: E402
-from tlr.synth.generator import SynthConfig, write_synth  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data"
-CACHE = ROOT / "benchmarks" / ".cache"
 
 
 def rss_mb() -> float:
@@ -65,9 +63,7 @@ def main():
     if (SHARED / "udacity_site").exists():
         seqs.append(("udacity_site", read_dataset(SHARED / "udacity_site" / "labels.csv"), SHARED / "udacity_site" / "frames"))
     for seed in (21, 22, 23, 24):
-        folder = CACHE / f"pipe_synth_{seed}_{args.synth_frames}"
-        if not (folder / "labels.csv").exists():
-            write_synth(SynthConfig(frames=args.synth_frames, seed=seed, flashing_prob=0.2), folder)
+        folder = pipeline_drive(seed, args.synth_frames)
         seqs.append((f"synthetic seed {seed} (1280x720)", read_dataset(folder / "labels.csv"), folder / "frames"))
     results = {}
     for name, samples, frames in seqs:

@@ -21,17 +21,15 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _machine import describe  # noqa: E402
+from _machine import describe, pipeline_drive  # noqa: E402
 
 from tlr.boxes import centre_distance, iou_matrix  # noqa: E402
 from tlr.datasets import filter_split, read_dataset  # noqa: E402
 from tlr.detector.runtime import DetectorRuntime  # noqa: E402
 from tlr.io.files import read_image  # noqa: E402
-from tlr.synth.generator import SynthConfig, write_synth  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data"
-CACHE = ROOT / "benchmarks" / ".cache"
 ZOOMS = (1.0, 1.25, 1.5)
 
 
@@ -68,10 +66,7 @@ def main():
     sets = []
     synth = []
     for seed in (21, 22, 23, 24):
-        folder = CACHE / f"pipe_synth_{seed}_300"
-        if not (folder / "labels.csv").exists():
-            write_synth(SynthConfig(frames=300, seed=seed, flashing_prob=0.2), folder)
-        synth += read_dataset(folder / "labels.csv")[::3]
+        synth += read_dataset(pipeline_drive(seed) / "labels.csv")[::3]
     sets.append(("synthetic drives 21-24, lights < 16 px (1280x720)", synth, 16.0))
     if (SHARED / "apollo").exists():
         sets.append(("Apollo val (1920x1080, real)", filter_split(read_dataset(SHARED / "apollo" / "labels.csv"), "val"), None))
