@@ -157,8 +157,11 @@ class Recognizer:
         if limit <= 0:
             return
         cur = self.tracker.boxes()
-        last = np.array([self.corrected.get(int(t), -1) for t in cur.track_id], np.int64)
-        order = np.lexsort((-cur.score, last)) if budget is not None else np.argsort(-cur.score, kind="stable")
+        if budget is None:
+            order = np.argsort(-cur.score, kind="stable")
+        else:   # the stalest first, then the most confident
+            last = np.array([self.corrected.get(int(t), -1) for t in cur.track_id], np.int64)
+            order = np.lexsort((-cur.score, last))
         todo = [k for k in order if int(cur.track_id[k]) not in self._fresh][:limit]
         cands, cand_frames = self.buffer.candidates() if self._window_confirms else (np.zeros((0, 4), np.float32), [])
         later = [c for c in range(len(cands)) if cand_frames[c] < index][:limit]

@@ -276,7 +276,7 @@ class Pipeline:
                         while pending and pending[0][0] <= i:  # one on a frame still ahead waits for it
                             k, dets, det_frame = pending.pop(0)
                             rec.apply_detection(k, dets, i, frame, det_frame)
-                        # all windows when the tracker keeps up; a few, on the stalest targets, when not
+                        # all windows when the tracker keeps up; up to max_windows_behind, stalest first, when not
                         rec.refine(i, frame, budget=cfg.roi.max_windows_behind if slot.newest() > i else None)
                         lights = rec.output(i, t, frame)
                         summary.times["tracking"].add(time.perf_counter() - t0)
