@@ -1,12 +1,14 @@
 """Which cues tell a light's colour best, frame by frame: the lit lamp's hue (the paper's cue),
-the lamp's position in the housing, the detector's class probabilities, and their products
-(``tlr.recognition.colour.light_colour`` with the cue weights varied).
+the lamp's position in the housing, the detector's class probabilities, the state classifier's
+on the box's crop, and their products (``tlr.recognition.colour.light_colour`` with the cue
+weights varied).
 
 For every detected box that matches a ground-truth light (IoU >= 0.5) on the val splits (DTLD
 Duesseldorf + Kassel, Apollo 00080-00099), on udacity_site (part of the detector's training
 data: its detector cue is optimistic) and on synthetic 1280x720 drives, the per-frame colour of
 each variant is compared with the labelled colour (red, yellow, green, off; red+yellow counts
-as red; a flashing light in its dark phase is off).
+as red; a flashing light in its dark phase is off). The synthetic lights under 10 px are also
+scored on their own (a column of their own).
 
     python benchmarks/colour_cues.py
 
@@ -24,6 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import describe, pipeline_drive  # noqa: E402
 
+from tlr.classifier.runtime import StateClassifier  # noqa: E402
 from tlr.datasets import filter_split, read_dataset  # noqa: E402
 from tlr.detector.runtime import DetectorRuntime  # noqa: E402
 from tlr.eval.detection import match_image  # noqa: E402
@@ -34,19 +37,25 @@ from tlr.types import LightState  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data"
 
-# (hue, position, detector) exponents; None = the cue is left out
+# (hue, position, detector, classifier) exponents; None = the cue is left out
 VARIANTS = {
-    "hue (paper)": (1.0, 0.0, None),
-    "position": (0.0, 1.0, None),
-    "hue + position": (1.0, 0.5, None),
-    "detector": (0.0, 0.0, 1.0),
-    "detector + position": (0.0, 0.5, 1.0),
-    "hue + detector": (1.0, 0.0, 1.0),
-    "hue + 0.5 position + detector (before)": (1.0, 0.5, 1.0),
-    "0.25 hue + detector (shipped)": (0.25, 0.0, 1.0),
-    "0.25 hue + 0.25 position + detector": (0.25, 0.25, 1.0),
-    "0.1 hue + 0.1 position + detector": (0.1, 0.1, 1.0),
+    "hue (paper)": (1.0, 0.0, None, None),
+    "position": (0.0, 1.0, None, None),
+    "hue + position": (1.0, 0.5, None, None),
+    "detector": (0.0, 0.0, 1.0, None),
+    "detector + position": (0.0, 0.5, 1.0, None),
+    "hue + detector": (1.0, 0.0, 1.0, None),
+    "hue + 0.5 position + detector (before)": (1.0, 0.5, 1.0, None),
+    "0.25 hue + detector (shipped before the classifier)": (0.25, 0.0, 1.0, None),
+    "0.25 hue + 0.25 position + detector": (0.25, 0.25, 1.0, None),
+    "0.1 hue + 0.1 position + detector": (0.1, 0.1, 1.0, None),
+    "classifier": (0.0, 0.0, None, 1.0),
+    "detector + classifier": (0.0, 0.0, 1.0, 1.0),
+    "0.25 hue + detector + 0.5 classifier (shipped)": (0.25, 0.0, 1.0, 0.5),
+    "0.25 hue + detector + classifier": (0.25, 0.0, 1.0, 1.0),
+    "0.25 hue + detector + 2 classifier": (0.25, 0.0, 1.0, 2.0),
 }
+SMALL_PX = 10   # the synthetic lights shorter than this are also scored on their own
 
 
 def sets():
@@ -66,10 +75,12 @@ def sets():
 
 def main():
     det = DetectorRuntime(threads=2)
+    clf = StateClassifier()
     results = {}
     for name, samples in sets():
         correct = {v: 0 for v in VARIANTS}
-        n = 0
+        small = {v: 0 for v in VARIANTS}
+        n = n_small = 0
         for s in samples:
             if not len(s.boxes):
                 continue
@@ -77,19 +88,29 @@ def main():
             d = det(frame)
             m = match_image(d.xyxy, d.score, s.boxes, s.dontcare)
             probs = d.data["class_probs"]
+            cprobs = clf(frame, d.xyxy)
             for i, j in zip(m.tp_pred, m.tp_gt):
                 truth = LightState(int(s.states[j])).detector_class()
+                is_small = s.boxes[j][3] - s.boxes[j][1] < SMALL_PX
                 n += 1
-                for v, (wh, wp, wd) in VARIANTS.items():
-                    cfg = ColourConfig(hue_weight=wh, position_weight=wp, detector_weight=wd or 0.0)
-                    p = light_colour(frame, d.xyxy[i], probs[i] if wd else None, cfg)
-                    correct[v] += int(int(np.argmax(p)) == truth)
+                n_small += int(is_small)
+                for v, (wh, wp, wd, wc) in VARIANTS.items():
+                    cfg = ColourConfig(hue_weight=wh, position_weight=wp, detector_weight=wd or 0.0,
+                                       classifier_weight=wc or 0.0)
+                    p = light_colour(frame, d.xyxy[i], probs[i] if wd else None, cfg, cprobs[i] if wc else None)
+                    ok = int(int(np.argmax(p)) == truth)
+                    correct[v] += ok
+                    small[v] += ok * int(is_small)
         results[name] = {"matched": n, **{v: correct[v] / max(1, n) for v in VARIANTS}}
         print(name, n, " ".join(f"{v}: {results[name][v]:.3f}" for v in VARIANTS), flush=True)
+        if name.startswith("synthetic"):
+            key = f"{name}, < {SMALL_PX} px"
+            results[key] = {"matched": n_small, **{v: small[v] / max(1, n_small) for v in VARIANTS}}
     names = list(results)
     lines = ["# Colour cues, frame by frame", "", f"Machine: {describe()}", "Command: `python benchmarks/colour_cues.py`", "",
              "Per-frame colour accuracy on detected boxes that match a labelled light (IoU >= 0.5), shipped detector at its "
-             "operating point. Weights are the exponents of each cue in the product (`tlr.recognition.colour`).", "",
+             "operating point; the state classifier (`tlr.classifier`, shipped model) on the same boxes' crops. Weights are "
+             "the exponents of each cue in the product (`tlr.recognition.colour`).", "",
              "| cues | " + " | ".join(f"{k} (n={results[k]['matched']})" for k in names) + " |",
              "|---|" + "---|" * len(names)]
     for v in VARIANTS:

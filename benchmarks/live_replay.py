@@ -26,6 +26,7 @@ import yaml
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import describe, pipeline_drive  # noqa: E402
 
+from tlr.classifier.runtime import StateClassifier  # noqa: E402
 from tlr.config import from_dict, to_dict  # noqa: E402
 from tlr.datasets import read_dataset  # noqa: E402
 from tlr.eval.pipeline import score_frames  # noqa: E402
@@ -66,7 +67,8 @@ def with_overrides(cfg: PipelineConfig, sets: list[str]) -> PipelineConfig:
 
 
 def replay(samples, frames_dir: Path, cfg: PipelineConfig, det, skip: int, lag: int, gap: int, live: bool) -> dict:
-    rec = Recognizer(cfg, roi_detector=det.detect_rois if cfg.roi.enabled else None, live=live)
+    rec = Recognizer(cfg, roi_detector=det.detect_rois if cfg.roi.enabled else None, live=live,
+                     classifier=StateClassifier.from_config(cfg.classifier))
     source = FolderSource(frames_dir)
     names = [p.name for p in source.paths]
     outputs, pending = {}, []

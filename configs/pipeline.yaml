@@ -4,6 +4,10 @@ detector:
   backend: auto            # auto | openvino | openvino-fp32 | onnxruntime
   threads: 1               # inference threads (the tracker keeps the other core)
   score_threshold: null    # null = the model's operating point
+classifier:                # the state classifier on every seen light's crop, every frame (tlr.classifier)
+  enabled: true
+  model: null              # ONNX file; null = the shipped classifier
+  backend: auto            # auto | openvino | openvino-fp32 | onnxruntime
 tracking:
   n_particles: 45          # (60 before: README)
   channels: [hsv, lbp]
@@ -35,6 +39,7 @@ colour:
   hue_weight: 0.25         # cue exponents, measured in benchmarks/results/colour_cues.md
   position_weight: 0.0
   detector_weight: 1.0
+  classifier_weight: 0.5
 state:
   hold_s: 1.0
   green_hold_s: 0.3

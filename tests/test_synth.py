@@ -74,3 +74,33 @@ def test_write_synth_outputs(tmp_path):
 def test_impossible_parameters(kw, message):
     with pytest.raises(TlrError, match=message):
         SynthConfig(**kw).validate()
+
+
+def test_labels_say_what_a_head_shows():
+    """A two-lamp head has no amber lamp: it shows red (and is labelled red) through the amber
+    interval, never a dark head under an amber label; a flashing light's label names its lit
+    colour in the dark phase too."""
+    from tlr.synth.world import Controller
+
+    two = HeadStyle(lamps=2)
+    assert two.shown(LightState.YELLOW) is LightState.RED and two.shown(LightState.GREEN) is LightState.GREEN
+    assert HeadStyle(lamps=3).shown(LightState.YELLOW) is LightState.YELLOW
+    c = Controller(green_s=1, yellow_s=1, red_s=1, red_yellow_s=0, offset_s=0, flashing=LightState.RED, flash_period_s=1.0)
+    assert c.state(0.1) == (LightState.RED, True) and c.state(0.6) == (LightState.OFF, True)
+
+
+def test_flashing_labels_name_the_lit_colour(tmp_path):
+    """One label per flashing light across its lit and dark phases, naming the colour it shows lit
+    (a flashing red light's dark frames were once labelled flashing yellow)."""
+    samples = write_synth(SynthConfig(width=640, height=360, frames=60, seed=3, flashing_prob=1.0), tmp_path / "s")
+    by_track: dict[int, set] = {}
+    for s in samples:
+        for j in range(len(s.boxes)):
+            if s.flashing[j]:
+                orig = s.orig_labels[j]
+                by_track.setdefault(int(s.track_ids[j]), set()).add(orig)
+                assert s.states[j] in (LightState.OFF, LightState[orig.removeprefix("flashing_").upper()]), (s.states[j], orig)
+    assert by_track, "no flashing light in the clip"
+    assert all(len(labels) == 1 for labels in by_track.values()), by_track
+    assert {"flashing_red", "flashing_yellow"} <= set().union(*by_track.values())
+    assert len(read_dataset(tmp_path / "s" / "labels.csv")) == 60

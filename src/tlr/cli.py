@@ -110,6 +110,29 @@ def cmd_train(args) -> int:
     return 0
 
 
+def cmd_train_classifier(args) -> int:
+    import dataclasses
+
+    from tlr.classifier.config import ClassifierExperiment
+    from tlr.config import load_config
+
+    exp = load_config(args.config, ClassifierExperiment)
+    if args.out:
+        exp = dataclasses.replace(exp, train=dataclasses.replace(exp.train, out=args.out))
+    try:
+        from tlr.classifier.train import export_onnx, train, write_card
+    except ImportError as e:
+        raise TlrError(f"training needs torch: pip install torch==2.13.0 'tlr[train]' ({e.name} is missing)") from None
+    ck = train(exp, max_steps=args.max_steps)
+    print(f"checkpoint: {ck}")
+    if args.export:
+        report = export_onnx(ck, args.export)
+        print(f"wrote {args.export} (ONNX vs PyTorch max abs diff {report['max_abs_diff']:.2e})")
+        card = write_card(args.export, exp, args.config)
+        print(f"wrote {card}")
+    return 0
+
+
 def cmd_export(args) -> int:
     try:
         from tlr.detector.export import export_onnx, quantize_int8
@@ -238,7 +261,11 @@ def _pipeline_config(args):
         d = dataclasses.replace(d, backend=args.backend)
     if getattr(args, "threads", None):
         d = dataclasses.replace(d, threads=args.threads)
-    return dataclasses.replace(cfg, detector=d)
+    c = cfg.classifier
+    if getattr(args, "classifier", None):
+        c = (dataclasses.replace(c, enabled=False) if args.classifier == "none"
+             else dataclasses.replace(c, enabled=True, model=args.classifier))
+    return dataclasses.replace(cfg, detector=d, classifier=c)
 
 
 def _print_run(r: dict) -> None:
@@ -390,6 +417,13 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--max-steps", type=int, help="stop after this many steps (smoke tests)")
     q.set_defaults(func=cmd_train)
 
+    q = sub.add_parser("train-classifier", help="train the state classifier on light crops (needs the [train] extra)")
+    q.add_argument("--config", required=True, help="experiment YAML (see configs/classifier.yaml)")
+    q.add_argument("--out", help="override train.out (checkpoint, log)")
+    q.add_argument("--max-steps", type=int, help="stop after this many steps (smoke tests)")
+    q.add_argument("--export", help="also export the ONNX model here, with its card (val accuracy) beside it")
+    q.set_defaults(func=cmd_train_classifier)
+
     q = sub.add_parser("export", help="checkpoint -> ONNX with metadata (needs the [train] extra)")
     q.add_argument("checkpoint")
     q.add_argument("--out", required=True, help="ONNX file to write")
@@ -449,6 +483,7 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--model", help="ONNX model (default: the shipped one)")
         q.add_argument("--backend", choices=["auto", "openvino", "openvino-fp32", "onnxruntime"])
         q.add_argument("--threads", type=int, help="detector inference threads (default 1)")
+        q.add_argument("--classifier", help="state classifier ONNX (default: the shipped one; 'none': without)")
 
     q = sub.add_parser("run", help="recognise traffic lights in a video, folder of frames, camera or stream")
     q.add_argument("input", help="video file, folder of frames, camera index (0) or stream URL")

@@ -250,3 +250,56 @@ def test_a_window_recentres_a_tiny_target_that_drifted_but_not_onto_a_neighbour(
 def test_invalid_window_options_are_refused_up_front(roi, message):
     with pytest.raises(TlrError, match=message):
         Recognizer(PipelineConfig(roi=roi))
+
+
+def test_the_state_classifier_reads_every_seen_light_on_every_frame():
+    """The detector's classes say red (weakly); a classifier that reads each frame's crop as green
+    outvotes them (hue, which would read this red lamp, is left out), and it gets one batch of
+    every seen target per output frame."""
+    from tlr.recognition.colour import ColourConfig
+
+    calls = []
+
+    def classifier(frame, boxes):
+        calls.append(len(boxes))
+        return np.tile(np.array([[0.005, 0.005, 0.985, 0.005]], np.float32), (len(boxes), 1))
+
+    f = frame_with_light(100)
+    weak = (0.4, 0.2, 0.3, 0.1)
+    states = {}
+    for clf in (None, classifier):
+        rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False), colour=ColourConfig(hue_weight=0.0)),
+                         classifier=clf)
+        for i in range(6):
+            rec.track(i, f)
+            rec.apply_detection(i, det(100, weak), i, f)
+            out = rec.output(i, i / 30, f)
+        states[clf is None] = LightState(int(out.state[0]))
+    assert states[True] == LightState.RED and states[False] == LightState.GREEN
+    assert calls and set(calls) == {1}
+
+
+def test_classifier_every_second_frame_halves_its_calls_and_keeps_its_reading():
+    from tlr.pipeline.config import ClassifierRunConfig
+
+    seen_on = []
+
+    def classifier(frame, boxes):
+        seen_on.append(len(boxes))
+        return np.tile(np.array([[0.005, 0.005, 0.985, 0.005]], np.float32), (len(boxes), 1))
+
+    from tlr.recognition.colour import ColourConfig
+
+    f = frame_with_light(100)
+    rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False), classifier=ClassifierRunConfig(every=2),
+                                    colour=ColourConfig(hue_weight=0.0)), classifier=classifier)
+    outs = []
+    for i in range(11):
+        rec.track(i, f)
+        rec.apply_detection(i, det(100, (0.4, 0.2, 0.3, 0.1)), i, f)
+        outs.append(rec.output(i, i / 30, f))
+    # the target exists from frame 1: read then (its first frame) and on every 2nd frame after
+    assert 4 <= len(seen_on) <= 6, seen_on
+    assert LightState(int(outs[-1].state[0])) == LightState.GREEN
+    with pytest.raises(TlrError, match="classifier.every"):
+        Recognizer(PipelineConfig(classifier=ClassifierRunConfig(every=0)))

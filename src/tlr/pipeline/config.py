@@ -21,6 +21,18 @@ class DetectorRunConfig:
 
 
 @dataclass(frozen=True)
+class ClassifierRunConfig:
+    """The state classifier on each seen light's crop, every frame (``tlr.classifier``; its
+    probabilities join the colour cues at ``colour.classifier_weight``)."""
+
+    enabled: bool = True
+    model: str | None = None          # ONNX file; None = the shipped classifier
+    backend: str = "auto"             # auto (OpenVINO if installed) | openvino | openvino-fp32 | onnxruntime
+    every: int = 1                    # each light's crop is read on every n-th frame (staggered by id); between,
+                                      # its last reading stands
+
+
+@dataclass(frozen=True)
 class RoiConfig:
     """Refinement between full-frame detections (ours; production stacks detect in regions of
     interest): every frame, the detector runs on a small window around each tracked light, and
@@ -57,6 +69,7 @@ class RoiConfig:
 @dataclass(frozen=True)
 class PipelineConfig:
     detector: DetectorRunConfig = field(default_factory=DetectorRunConfig)
+    classifier: ClassifierRunConfig = field(default_factory=ClassifierRunConfig)
     tracking: ICFTConfig = field(default_factory=lambda: ICFTConfig(n_particles=45))   # (60 before: README)
     buffer: BufferConfig = field(default_factory=BufferConfig)
     mser: MserConfig = field(default_factory=MserConfig)

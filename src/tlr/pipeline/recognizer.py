@@ -38,17 +38,22 @@ HISTORY_FRAMES = 120
 
 class Recognizer:
     """``roi_detector(frame, boxes, size=, context=, score_threshold=, zoom=) -> list[Detections]``
-    (``DetectorRuntime.detect_rois``) enables ``refine``; without it ``refine`` does nothing."""
+    (``DetectorRuntime.detect_rois``) enables ``refine``; without it ``refine`` does nothing.
+    ``classifier(frame, boxes) -> (N, 4)`` probabilities (``StateClassifier``), when given, reads
+    every seen light's crop on every ``classifier.every``-th output frame (one batch a frame)."""
 
-    def __init__(self, config: PipelineConfig, roi_detector=None, live: bool = False):
+    def __init__(self, config: PipelineConfig, roi_detector=None, live: bool = False, classifier=None):
         self.cfg = config
         self.roi_detector = roi_detector if config.roi.enabled else None
+        self.classifier = classifier
         mode = config.roi.confirm_candidates
         if mode not in ("live", "always", "never"):
             raise TlrError(f"roi.confirm_candidates must be live, always or never, got {mode!r}")
         self._window_confirms = mode == "always" or (mode == "live" and live)
         if config.roi.zoom < 1.0:
             raise TlrError(f"roi.zoom must be >= 1, got {config.roi.zoom}")
+        if config.classifier.every < 1:
+            raise TlrError(f"classifier.every must be >= 1, got {config.classifier.every}")
         if config.roi.max_windows_behind < 0:
             raise TlrError(f"roi.max_windows_behind must be >= 0, got {config.roi.max_windows_behind}")
         self._fresh: set[int] = set()   # targets a detection of this very frame corrected or started
@@ -57,6 +62,7 @@ class Recognizer:
         self.buffer = InterFrameBuffer(config.buffer)
         self.filters: dict[int, LightStateFilter] = {}
         self.det_probs: dict[int, np.ndarray] = {}
+        self.clf_probs: dict[int, np.ndarray] = {}   # target -> the classifier's last reading of its crop
         self.first_frame: dict[int, int] = {}
         self.history: OrderedDict[int, dict[int, np.ndarray]] = OrderedDict()   # frame -> {id: box}
         self.current: Detections = Detections.empty()
@@ -258,7 +264,7 @@ class Recognizer:
 
     def _drop(self, tid: int) -> None:
         self.tracker.remove(tid)
-        for d in (self.filters, self.det_probs, self.first_frame, self.corrected):
+        for d in (self.filters, self.det_probs, self.clf_probs, self.first_frame, self.corrected):
             d.pop(tid, None)
 
     def output(self, index: int, t: float, frame: np.ndarray) -> Detections:
@@ -269,10 +275,18 @@ class Recognizer:
         if len(cur) == 0:
             return Detections(np.zeros((0, 4), np.float32), data={"age": np.zeros(0, np.int64)})
         states, flashing, conf, ages = [], [], [], []
-        for tid, box, tconf in zip(cur.track_id, cur.xyxy, cur.score):
+        seen = cur.score >= self.cfg.min_track_confidence
+        if self.classifier is not None:
+            every = self.cfg.classifier.every
+            due = seen & np.array([(int(tid) + index) % every == 0 or int(tid) not in self.clf_probs
+                                   for tid in cur.track_id], bool)
+            if due.any():
+                for tid, p in zip(cur.track_id[due], self.classifier(frame, cur.xyxy[due])):
+                    self.clf_probs[int(tid)] = p
+        for k, (tid, box, tconf) in enumerate(zip(cur.track_id, cur.xyxy, cur.score)):
             tid = int(tid)
-            seen = tconf >= self.cfg.min_track_confidence
-            probs = light_colour(frame, box, self.det_probs.get(tid), self.cfg.colour) if seen else None
+            probs = (light_colour(frame, box, self.det_probs.get(tid), self.cfg.colour, self.clf_probs.get(tid))
+                     if seen[k] else None)
             st, fl, c = self.filters[tid].update(t, probs, float(tconf))
             states.append(int(st)); flashing.append(fl); conf.append(c)
             ages.append(index - self.first_frame.get(tid, index))
@@ -286,12 +300,14 @@ def _usable(box: np.ndarray) -> bool:
     return bool(box[2] - box[0] >= 1 and box[3] - box[1] >= 1)
 
 
-def detector_only_output(dets: Detections, frame: np.ndarray, config: PipelineConfig) -> Detections:
+def detector_only_output(dets: Detections, frame: np.ndarray, config: PipelineConfig, classifier=None) -> Detections:
     """The baseline: detections of this frame with colour from the same cues, no tracking."""
     states = []
     probs = dets.data.get("class_probs")
+    clf = classifier(frame, dets.xyxy) if classifier is not None and len(dets) else None
     for i, box in enumerate(dets.xyxy):
-        p = light_colour(frame, box, None if probs is None else probs[i], config.colour)
+        p = light_colour(frame, box, None if probs is None else probs[i], config.colour,
+                         None if clf is None else clf[i])
         states.append(int((LightState.RED, LightState.YELLOW, LightState.GREEN, LightState.OFF)[int(np.argmax(p))]))
     return Detections(dets.xyxy, score=dets.score, state=np.asarray(states, np.int8),
                       data={"age": np.zeros(len(dets), np.int64)})

@@ -133,13 +133,18 @@ class Pipeline:
     no tracking."""
 
     def __init__(self, config: PipelineConfig, detector: Callable[[np.ndarray], Detections], *, live: bool = False,
-                 detector_only: bool = False, keep_frames: bool = False, source_fps: float | None = None):
+                 detector_only: bool = False, keep_frames: bool = False, source_fps: float | None = None,
+                 classifier=None):
         if config.detect_every < 1:
             raise TlrError(f"detect_every must be >= 1, got {config.detect_every}")
         if config.live_detect_every < 1:
             raise TlrError(f"live_detect_every must be >= 1, got {config.live_detect_every}")
         self.cfg, self.detector, self.live = config, detector, live
         self.detector_only, self.keep_frames, self.source_fps = detector_only, keep_frames, source_fps
+        if classifier is None:
+            from tlr.classifier.runtime import StateClassifier
+            classifier = StateClassifier.from_config(config.classifier)
+        self.classifier = classifier if config.classifier.enabled else None
         self.stop = threading.Event()
         self.errors: list[BaseException] = []
 
@@ -196,7 +201,7 @@ class Pipeline:
         roi = getattr(self.detector, "detect_rois", None) if getattr(self.detector, "roi_capable", False) else None
         if cfg.roi.enabled and roi is None and not self.detector_only:
             log.info("detector cannot run windows around tracks (roi refinement off)")
-        rec = Recognizer(cfg, roi_detector=roi, live=self.live)
+        rec = Recognizer(cfg, roi_detector=roi, live=self.live, classifier=self.classifier)
         every = 1 if self.detector_only else cfg.detect_every
         pace = (source.fps if self.source_fps is None else self.source_fps) if self.live else 0.0
 
@@ -346,7 +351,7 @@ class Pipeline:
                             return  # stopped
                         t0 = time.perf_counter()
                         if self.detector_only:
-                            lights = detector_only_output(dets, frame, cfg)
+                            lights = detector_only_output(dets, frame, cfg, self.classifier)
                         else:
                             rec.track(i, frame)
                             if dets is not None:

@@ -35,6 +35,7 @@ class ColourConfig:
     hue_weight: float = 0.25       # exponents of the three cues in the product
     position_weight: float = 0.0   # (measured: benchmarks/results/colour_cues.md)
     detector_weight: float = 1.0
+    classifier_weight: float = 0.5 # the state classifier on the light's crop (tlr.classifier), when one runs
     floor: float = 0.05            # every cue's probability is mixed with this much uniform
 
 
@@ -84,8 +85,9 @@ def combine(cues: list[tuple[np.ndarray, float]], floor: float) -> np.ndarray:
 
 
 def light_colour(frame: np.ndarray, box: np.ndarray, detector_probs: np.ndarray | None,
-                 cfg: ColourConfig = ColourConfig()) -> np.ndarray:
-    """Per-frame probabilities (red, yellow, green, off) of one light in ``frame``."""
+                 cfg: ColourConfig = ColourConfig(), classifier_probs: np.ndarray | None = None) -> np.ndarray:
+    """Per-frame probabilities (red, yellow, green, off) of one light in ``frame``;
+    ``classifier_probs``: the state classifier's on this frame's crop of ``box``, if it ran."""
     H, W = frame.shape[:2]
     x1, y1, x2, y2 = (int(round(v)) for v in box)
     x1, y1, x2, y2 = max(0, x1), max(0, y1), min(W, x2), min(H, y2)
@@ -94,4 +96,6 @@ def light_colour(frame: np.ndarray, box: np.ndarray, detector_probs: np.ndarray 
     cues = [(hue, cfg.hue_weight), (position_cue(pos, x2 - x1, y2 - y1), cfg.position_weight)]
     if detector_probs is not None:
         cues.append((detector_probs, cfg.detector_weight))
+    if classifier_probs is not None:
+        cues.append((classifier_probs, cfg.classifier_weight))
     return combine(cues, cfg.floor)

@@ -223,8 +223,12 @@ def degrade(frame: np.ndarray, rng: np.random.Generator, cfg: SynthConfig, gain:
 
 
 def generate(cfg: SynthConfig, backgrounds: str | Path | None = None, crops: str | Path | None = None
-             ) -> Iterator[tuple[int, np.ndarray, list[list[float]], list[LightState], list[int], list[bool], list[list[float]]]]:
-    """Yield ``(index, frame uint8 BGR, boxes, states, track_ids, flashing, dontcare)`` per frame."""
+             ) -> Iterator[tuple[int, np.ndarray, list[list[float]], list[LightState], list[int], list[bool], list[list[float]],
+                                 list[LightState | None]]]:
+    """Yield ``(index, frame uint8 BGR, boxes, states, track_ids, flashing, dontcare,
+    flash_colours)`` per frame. ``states`` are what each head shows (a flashing lamp's dark phase
+    is OFF; a two-lamp head shows red for amber); ``flash_colours`` the lit colour of each flashing
+    light (None for the others)."""
     cfg.validate()
     rng = np.random.default_rng(cfg.seed)
     bgs = ImageBackgrounds(backgrounds) if backgrounds else None
@@ -244,14 +248,15 @@ def generate(cfg: SynthConfig, backgrounds: str | Path | None = None, crops: str
                 gain_target = float(rng.uniform(*cfg.exposure))
             gain += (gain_target - gain) * 0.05
             frame, gt = render(world, t, bg, min_box_px=cfg.min_box_px, crops=paster)
-            yield (i, degrade(frame, rng, cfg, gain), gt.boxes, gt.states, gt.track_ids, gt.flashing, gt.dontcare)
+            yield (i, degrade(frame, rng, cfg, gain), gt.boxes, gt.states, gt.track_ids, gt.flashing, gt.dontcare,
+                   gt.flash_colours)
     else:
         for i in range(cfg.frames):
             world, bg = build_still(cfg, rng), new_background()
             frame, gt = render(world, float(rng.uniform(0, 60)), bg, min_box_px=cfg.min_box_px, crops=paster)
             gain = float(rng.uniform(*cfg.exposure))
             ids = [i * 1000 + t for t in gt.track_ids]
-            yield (i, degrade(frame, rng, cfg, gain), gt.boxes, gt.states, ids, gt.flashing, gt.dontcare)
+            yield (i, degrade(frame, rng, cfg, gain), gt.boxes, gt.states, ids, gt.flashing, gt.dontcare, gt.flash_colours)
 
 
 def write_synth(cfg: SynthConfig, out: str | Path, *, video: bool = False, backgrounds=None, crops=None,
@@ -279,14 +284,14 @@ def write_synth(cfg: SynthConfig, out: str | Path, *, video: bool = False, backg
             writer = cv2.VideoWriter(str(tmp / "video.mp4"), cv2.VideoWriter_fourcc(*"mp4v"), cfg.fps, (cfg.width, cfg.height))
             if not writer.isOpened():
                 raise TlrError("cannot open an mp4 writer (OpenCV built without an mp4v encoder?)")
-        for i, frame, boxes, states, ids, flashing, dontcare in generate(cfg, backgrounds, crops):
+        for i, frame, boxes, states, ids, flashing, dontcare, flash_colours in generate(cfg, backgrounds, crops):
             name = f"{i:06d}.jpg"
             cv2.imwrite(str(tmp / "frames" / name), frame, [cv2.IMWRITE_JPEG_QUALITY, 92])
             if writer is not None:
                 writer.write(frame)
             b = SampleBuilder(out / "frames" / name, cfg.width, cfg.height, {"split": "synth"})
-            for box, st, tid, fl in zip(boxes, states, ids, flashing):
-                orig = ("flashing_" + ("yellow" if st in (LightState.YELLOW, LightState.OFF) else "red")) if fl else st.label
+            for box, st, tid, fl, fc in zip(boxes, states, ids, flashing, flash_colours):
+                orig = f"flashing_{fc.label}" if fl else st.label   # the lit colour, in the dark phase too
                 b.add(box, st, orig, tid, fl)
             for box in dontcare:
                 b.add(box, LightState.UNKNOWN, "unknown")

@@ -48,6 +48,14 @@ class HeadStyle:
     def lamp_colours(self) -> list[str]:
         return {2: ["red", "green"], 3: ["red", "yellow", "green"], 4: ["red", "yellow", "green", "green"]}[self.lamps]
 
+    def shown(self, state: LightState) -> LightState:
+        """The state this head displays when its controller is in ``state``: a two-lamp head has
+        no amber lamp, so it shows red through the amber interval (and flashes red for flashing
+        amber) instead of going dark under an amber label."""
+        if self.lamps == 2 and state in (LightState.YELLOW, LightState.RED_YELLOW):
+            return LightState.RED
+        return state
+
     def aspect(self) -> float:
         """Housing width / height."""
         a = 1.0 / (self.lamps * 0.95 + 0.25)

@@ -110,6 +110,7 @@ class GroundTruth:
     track_ids: list[int]
     flashing: list[bool]
     dontcare: list[list[float]]
+    flash_colours: list[LightState | None] = field(default_factory=list)   # the lit colour of a flashing light
 
 
 def _glow_blob(frame: np.ndarray, u: float, v: float, r: float, bgr: tuple[int, int, int], gain: float = 1.0) -> None:
@@ -184,8 +185,12 @@ def render(world: World, t: float, background: np.ndarray, *, min_box_px: float,
             continue
         light: Light = obj
         state, flashing = light.controller.state(t)
+        flash_colour = light.controller.flashing if flashing else None
         if light.dead:
-            state, flashing = LightState.OFF, False
+            state, flashing, flash_colour = LightState.OFF, False, None
+        elif crops is None:   # a drawn head shows what its lamps can (pasted crops are picked by state)
+            state = light.style.shown(state)
+            flash_colour = None if flash_colour is None else light.style.shown(flash_colour)
         long_px = f * light.size_m / zr
         if long_px < 1.0:
             continue
@@ -228,4 +233,5 @@ def render(world: World, t: float, background: np.ndarray, *, min_box_px: float,
         gt.states.append(state)
         gt.track_ids.append(light.track_id)
         gt.flashing.append(flashing)
+        gt.flash_colours.append(flash_colour)
     return frame, gt

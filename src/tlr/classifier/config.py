@@ -1,0 +1,62 @@
+"""The state classifier's experiment schema (no torch: the runtime reads it from model metadata)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from tlr.errors import TlrError
+
+
+@dataclass(frozen=True)
+class ClassifierData:
+    """Lights to learn from: label files (any readable format, their ``split``), folders of
+    single-light crops (``red/ yellow/ green/ [off/]``), and synthetic stills generated once."""
+
+    labels: tuple[str, ...] = ()
+    split: str | None = "train"
+    crop_folders: tuple[str, ...] = ()
+    synth_stills: int = 0
+    synth_seed: int = 1000             # far from the seeds the benchmarks' drives use (21-33)
+    size: int = 32                     # network input, pixels (square)
+    context: float = 1.5               # crop side = this many times the box's longer side
+    min_height: float = 3.0            # shorter labelled boxes are skipped
+    real_share: float = 0.5            # share of each batch drawn from real lights (the rest synthetic)
+    shrink_prob: float = 0.35          # a light is shown as it would look smaller (further away) ...
+    shrink_min_px: float = 5.0         # ... down to this longer side, never below
+    jitter: float = 0.12               # box centre shift, std as a fraction of the longer side
+    scale_jitter: float = 0.2          # box size change, std of its log
+    brightness: float = 0.15
+    contrast: float = 0.25
+    noise: float = 4.0                 # std of added grey noise, levels, at most
+    blur: float = 0.2                  # probability of a slight Gaussian blur
+    flip: float = 0.5                  # left-right flip (horizontal heads come in both orders)
+
+    def validate(self) -> None:
+        if self.size < 8 or self.size % 8:
+            raise TlrError(f"data.size must be a multiple of 8 and >= 8, got {self.size}")
+        if self.context < 1:
+            raise TlrError(f"data.context must be >= 1, got {self.context}")
+        if not 0 <= self.real_share <= 1:
+            raise TlrError(f"data.real_share must be in [0, 1], got {self.real_share}")
+
+
+@dataclass(frozen=True)
+class ClassifierTrainConfig:
+    seed: int = 0
+    epochs: int = 12
+    steps_per_epoch: int = 300
+    batch_size: int = 256
+    lr: float = 0.003
+    weight_decay: float = 0.0001
+    threads: int = 2
+    out: str = "runs/classifier"
+    val_labels: tuple[str, ...] = ()
+    val_split: str | None = "val"
+    val_synth_stills: int = 0          # also scored on this many synthetic stills (seed: data.synth_seed + 1)
+
+
+@dataclass(frozen=True)
+class ClassifierExperiment:
+    width: int = 16                    # channels of the first convolution
+    data: ClassifierData = field(default_factory=ClassifierData)
+    train: ClassifierTrainConfig = field(default_factory=ClassifierTrainConfig)

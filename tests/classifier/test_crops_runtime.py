@@ -1,0 +1,67 @@
+"""The classifier's crops, the torch-free runtime and its refusals, and the shipped model reading
+clearly drawn heads."""
+
+import numpy as np
+import pytest
+
+from tlr.classifier.crops import PAD_VALUE, crop_square, crops_batch
+from tlr.classifier.runtime import DEFAULT_CLASSIFIER, StateClassifier
+from tlr.errors import TlrError
+from tlr.synth.heads import HeadStyle, composite, render_head
+from tlr.types import LightState
+
+
+def test_crop_is_centred_square_with_context_and_grey_outside():
+    frame = np.zeros((100, 200, 3), np.uint8)
+    frame[40:60, 95:105] = 255                     # a 10x20 white box
+    c = crop_square(frame, (95, 40, 105, 60), 30, 1.5)   # square of 30 frame px -> 30x30, 1:1
+    assert c.shape == (30, 30, 3)
+    white = np.nonzero(c[..., 0] == 255)
+    assert white[0].min() == 5 and white[0].max() == 24 and white[1].min() == 10 and white[1].max() == 19
+    edge = crop_square(frame, (-5, -5, 5, 5), 16, 2.0)    # centred on the corner: 3/4 outside
+    assert (edge[:8, :8] == PAD_VALUE).all() and (edge[8:, 8:] == 0).all()
+
+
+def test_small_boxes_are_enlarged_and_large_ones_averaged():
+    frame = np.random.default_rng(0).integers(0, 255, (720, 1280, 3), dtype=np.uint8)
+    boxes = np.array([[100, 100, 104, 110], [300, 200, 400, 500], [-50, -50, 10, 10]], np.float32)
+    out = crops_batch(frame, boxes, 32, 1.5)
+    assert out.shape == (3, 32, 32, 3) and out.dtype == np.uint8
+    # a 300 px head averaged down to 32 px: the noise averages out towards the mean
+    assert out[1].std() < frame.std() / 3
+
+
+def _scene(state: LightState, height: float, vertical: bool = True):
+    frame = np.full((120, 160, 3), (150, 140, 120), np.float32)
+    box = composite(frame, render_head(HeadStyle(vertical=vertical), state, height), 80, 60)
+    return np.clip(frame, 0, 255).astype(np.uint8), np.asarray(box, np.float32)
+
+
+@pytest.mark.skipif(not DEFAULT_CLASSIFIER.exists(), reason="no shipped classifier")
+@pytest.mark.parametrize("vertical", [True, False])
+def test_shipped_classifier_reads_clear_heads(vertical):
+    clf = StateClassifier()
+    for state, cls in ((LightState.RED, 0), (LightState.YELLOW, 1), (LightState.GREEN, 2), (LightState.OFF, 3)):
+        for height in (12, 24, 48):
+            frame, box = _scene(state, height, vertical)
+            p = clf(frame, box[None])
+            assert p.shape == (1, 4) and abs(float(p.sum()) - 1) < 1e-4
+            assert int(p.argmax()) == cls, (state, height, vertical, p)
+
+
+@pytest.mark.skipif(not DEFAULT_CLASSIFIER.exists(), reason="no shipped classifier")
+def test_no_boxes_gives_no_rows():
+    assert StateClassifier()(np.zeros((10, 10, 3), np.uint8), np.zeros((0, 4))).shape == (0, 4)
+
+
+def test_refuses_missing_foreign_and_corrupt_models(tmp_path):
+    from tlr.detector.runtime import DEFAULT_MODEL
+
+    with pytest.raises(TlrError, match="not found"):
+        StateClassifier(tmp_path / "none.onnx")
+    bad = tmp_path / "bad.onnx"
+    bad.write_bytes(b"not a model")
+    with pytest.raises(TlrError, match="not a loadable ONNX model"):
+        StateClassifier(bad)
+    with pytest.raises(TlrError, match="not a tlr state classifier"):
+        StateClassifier(DEFAULT_MODEL)   # the detector
