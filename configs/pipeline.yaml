@@ -48,6 +48,7 @@ state:
   min_confidence: 0.35      # the state's smoothed probability below this: UNKNOWN ...
   green_min_confidence: 0.6 # ... and below this for GREEN (a wrong GREEN is the worst error)
   flash_min_lit_share: 0.25 # flashing: lit phases last at least this share of the period
+  flash_min_phase_s: 0.1    # shorter lit or dark runs are misread frames, merged away before counting phases
 detect_every: 3            # every-frame mode: detect every 3rd frame
 live_detect_every: 8       # live mode: detect the newest frame after every 8 frames tracked
 live_detect_when_idle: false # ... or also whenever the tracker has caught up and waits (README: measured)

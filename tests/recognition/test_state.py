@@ -127,3 +127,12 @@ def test_green_needs_clearer_evidence_than_red():
     for i in range(10):
         state, _, _ = f.update(i / 30, np.array([0.05, 0.05, 0.85, 0.05]))
     assert state is LightState.GREEN
+
+
+def test_flashing_survives_misread_frames():
+    """A flashing yellow lamp whose dark phase is misread green on single frames and whose lit
+    phase is misread off on one (as the classifier does on a distant head) is still one
+    flashing state: one-frame runs are misreadings, not phases."""
+    phase = [YELLOW] * 7 + [OFF] + [YELLOW] * 7 + [OFF] * 5 + [GREEN] + [OFF] * 4 + [GREEN] + [OFF] * 4
+    out = feed(LightStateFilter(), phase * 5)
+    assert all(fl and s is LightState.YELLOW for s, fl, _ in out[80:])

@@ -33,6 +33,8 @@ class StateConfig:
     flash_max_hz: float = 2.5
     flash_min_cycles: int = 2        # full dark-lit cycles needed in the window
     flash_min_lit_share: float = 0.25  # lit phases must last this share of the period on average
+    flash_min_phase_s: float = 0.1   # shorter lit or dark runs inside the history are misreadings, not phases
+                                     # (a lamp flashing at up to flash_max_hz is lit and dark 0.2 s each)
     min_confidence: float = 0.35     # the state's smoothed probability below this: UNKNOWN
     green_min_confidence: float = 0.6   # ... for GREEN, this: a permissive state needs clearer evidence
     leave_green_prob: float = 0.6    # a GREEN switches at once on one frame whose most likely class is
@@ -73,6 +75,17 @@ class LightStateFilter:
                 segments[-1][2] = ts
             else:
                 segments.append([lit, ts, ts])
+        dt = float(np.median(np.diff([ts for ts, _ in self._history])))
+        # a run shorter than a phase can be, between two runs of the other kind, is a misread
+        # frame or two (a dark lamp read green, a lit one read off), not a phase: merged away
+        i = 1
+        while i < len(segments) - 1:
+            if segments[i][2] - segments[i][1] + dt < c.flash_min_phase_s:
+                segments[i - 1][2] = segments[i + 1][2]
+                del segments[i:i + 2]
+                i = max(1, i - 1)
+            else:
+                i += 1
         lit_segments = [s for s in segments if s[0]]
         dark_segments = [s for s in segments if not s[0]]
         cycles = min(len(lit_segments), len(dark_segments))
@@ -86,7 +99,6 @@ class LightStateFilter:
             return None
         # a flashing lamp is lit for a good part of each period; a dark (off) head whose
         # classifier reads a lit colour on a frame or two now and then is not flashing
-        dt = float(np.median(np.diff([ts for ts, _ in self._history])))
         lit_time = float(np.mean([s[2] - s[1] + dt for s in lit_segments]))
         if lit_time < c.flash_min_lit_share * period:
             return None
