@@ -272,8 +272,9 @@ def _print_run(r: dict) -> None:
     ms = r["thread_ms_per_item"]
     print(f"{r['frames_processed']} frames processed ({r['mode']}, {r['frames_dropped']} dropped) in {r['wall_s']:.1f} s: "
           f"{r['fps']:.1f} FPS; {r['tracks']} tracks, {r['flashing_tracks']} flashing")
+    clf = f", state classifier {r['classifier_backend']}" if r.get("classifier_backend") else ", no state classifier"
     print(f"time per item: reading {ms['reading']:.1f} ms, detection {ms['detection']:.1f} ms "
-          f"({r['detections_run']} runs, {r['detector_backend']}), tracking {ms['tracking']:.1f} ms")
+          f"({r['detections_run']} runs, {r['detector_backend']}), tracking {ms['tracking']:.1f} ms{clf}")
     if r["light_frames_by_state"]:
         print("light-frames by state: " + ", ".join(f"{k} {v}" for k, v in sorted(r["light_frames_by_state"].items())))
     if r.get("truncated"):

@@ -51,3 +51,22 @@ def test_eval_pipeline_on_udacity(tmp_path):
         assert key in data
     assert data["frames"] == 610
     assert (tmp_path / "p_threads.png").exists()
+
+
+def test_run_with_a_wrong_or_no_classifier(tmp_path):
+    """A missing or foreign classifier model fails before anything is written; ``--classifier
+    none`` runs without one and says so in the summary."""
+    clip = tmp_path / "clip"
+    assert tlr("synth", "--out", str(clip), "--frames", "6", "--size", "640x360").returncode == 0
+    (tmp_path / "bad.onnx").write_bytes(b"junk")
+    for model, message in ((tmp_path / "none.onnx", "not found"), (tmp_path / "bad.onnx", "not a loadable ONNX"),
+                           (DEFAULT_MODEL, "not a tlr state classifier")):
+        out = tmp_path / f"out_{model.stem}"
+        r = tlr("run", str(clip / "frames"), "--out", str(out), "--classifier", str(model))
+        assert r.returncode == 2 and message in r.stderr and r.stderr.count("\n") == 1, r.stderr
+        assert not out.exists()
+    r = tlr("run", str(clip / "frames"), "--out", str(tmp_path / "plain"), "--classifier", "none", "--no-video")
+    assert r.returncode == 0, r.stderr
+    assert json.loads((tmp_path / "plain" / "summary.json").read_text())["classifier_backend"] is None
+    r = tlr("run", str(clip / "frames"), "--out", str(tmp_path / "with"), "--no-video")
+    assert json.loads((tmp_path / "with" / "summary.json").read_text())["classifier_backend"] in ("openvino", "onnxruntime")

@@ -60,7 +60,8 @@ def run_pipeline(input_spec: str, out: str | Path, config: PipelineConfig = Pipe
         outputs.discard()
         raise
     result = {"input": input_spec, **summary.as_dict(), "source_fps": source.fps,
-              "detector_backend": getattr(det, "backend", None), "tracks": len(ids),
+              "detector_backend": getattr(det, "backend", None),
+              "classifier_backend": getattr(pipe.classifier, "backend", None), "tracks": len(ids),
               "flashing_tracks": len(flashing_ids), "light_frames_by_state": dict(states)}
     result["files"] = [str(p) for p in outputs.commit(result)]
     return result
