@@ -203,6 +203,25 @@ def test_a_scene_cut_ends_every_target_and_ignores_detections_from_before_it():
         assert rec.scene_cuts == (1 if enabled else 0)
 
 
+def test_an_ended_target_leaves_nothing_behind():
+    """Every per-target table (state filter, detector and classifier readings, age, last
+    correction) forgets a target that ends: over a long run nothing may grow with the ids seen."""
+    classifier = lambda frame, boxes: np.tile(np.array([[0.9, 0.05, 0.03, 0.02]], np.float32), (len(boxes), 1))
+    rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)), classifier=classifier)
+    f, empty = frame_with_light(100), Detections(np.zeros((0, 4), np.float32), data={"class_probs": np.zeros((0, 4))})
+    for i in range(3):
+        rec.track(i, f)
+        rec.apply_detection(i, det(100), i, f)
+        rec.output(i, i / 30, f)
+    tables = (rec.filters, rec.det_probs, rec.clf_probs, rec.first_frame, rec.corrected)
+    assert all(len(t) == 1 for t in tables)
+    for i in range(3, 9):   # the detector stops seeing it: max_misses later it ends
+        rec.track(i, f)
+        rec.apply_detection(i, empty, i, f)
+        rec.output(i, i / 30, f)
+    assert len(rec.tracker) == 0 and all(len(t) == 0 for t in tables)
+
+
 def test_scene_cut_detector_ignores_exposure_changes_and_small_moving_lights():
     from tlr.pipeline.scene_cut import SceneCutDetector
     rng = np.random.default_rng(1)
