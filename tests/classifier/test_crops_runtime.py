@@ -65,3 +65,11 @@ def test_refuses_missing_foreign_and_corrupt_models(tmp_path):
         StateClassifier(bad)
     with pytest.raises(TlrError, match="not a tlr state classifier"):
         StateClassifier(DEFAULT_MODEL)   # the detector
+
+
+@pytest.mark.skipif(not DEFAULT_CLASSIFIER.exists(), reason="no shipped classifier")
+def test_the_detector_refuses_the_classifier():
+    from tlr.detector.runtime import DetectorRuntime
+
+    with pytest.raises(TlrError, match="not a tlr detector"):
+        DetectorRuntime(DEFAULT_CLASSIFIER)

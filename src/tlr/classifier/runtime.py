@@ -5,13 +5,13 @@ CPU has it, a dynamic batch: 0.08 ms for one crop, 0.45 ms for 16 here), else ON
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from tlr.classifier.crops import crops_batch
 from tlr.errors import TlrError
+from tlr.io.models import read_tlr_onnx
 
 DEFAULT_CLASSIFIER = Path(__file__).resolve().parent.parent / "models" / "classifier.onnx"
 FORMAT = "tlr-classifier-1"
@@ -22,27 +22,16 @@ class StateClassifier:
     ``openvino-fp32`` or ``onnxruntime``."""
 
     def __init__(self, model: str | Path | None = None, *, backend: str = "auto", threads: int = 1):
-        import onnxruntime as ort
-
         path = Path(model) if model else DEFAULT_CLASSIFIER
         if not path.is_file():
             raise TlrError(f"classifier model not found: {path}")
         if backend not in ("auto", "openvino", "openvino-fp32", "onnxruntime"):
             raise TlrError(f"classifier backend must be auto, openvino, openvino-fp32 or onnxruntime, got {backend!r}")
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = threads
-        opts.inter_op_num_threads = 1
-        try:
-            sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
-        except Exception as e:
-            raise TlrError(f"{path}: not a loadable ONNX model ({str(e).splitlines()[0][:120]})") from None
-        raw = sess.get_modelmeta().custom_metadata_map
-        if raw.get("tlr_format") is None or json.loads(raw["tlr_format"]) != FORMAT:
-            raise TlrError(f"{path}: not a tlr state classifier (export it with 'tlr train-classifier --export')")
+        meta, sess = read_tlr_onnx(path, FORMAT, "a tlr state classifier", "tlr train-classifier --export", threads)
         self.path = path
-        self.size = int(json.loads(raw["tlr_input_size"]))
-        self.context = float(json.loads(raw["tlr_context"]))
-        self.class_names = json.loads(raw["tlr_class_names"])
+        self.size = int(meta["tlr_input_size"])
+        self.context = float(meta["tlr_context"])
+        self.class_names = meta["tlr_class_names"]
         self._run = lambda x: sess.run(None, {"crops": x})[0]
         self.backend = "onnxruntime"
         if backend != "onnxruntime":

@@ -29,6 +29,7 @@ from tlr.classifier.model import StateNet
 from tlr.datasets import filter_split, read_dataset
 from tlr.errors import TlrError
 from tlr.io.files import atomic_path, read_image
+from tlr.io.models import load_weights, read_checkpoint
 from tlr.types import DETECTOR_CLASSES, LightState
 
 log = logging.getLogger(__name__)
@@ -228,24 +229,8 @@ def train(exp: ClassifierExperiment, *, max_steps: int | None = None) -> Path:
 
 
 def load_checkpoint(path: str | Path) -> tuple[StateNet, ClassifierExperiment]:
-    from tlr.config import from_dict
-
-    path = Path(path)
-    if not path.is_file():
-        raise TlrError(f"checkpoint not found: {path}")
-    try:
-        ck = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as e:
-        raise TlrError(f"{path}: not a readable PyTorch checkpoint ({type(e).__name__})") from None
-    if not isinstance(ck, dict) or "model" not in ck or "config" not in ck:
-        raise TlrError(f"{path}: not a tlr classifier checkpoint (expected 'model' and 'config' entries)")
-    exp = from_dict(ClassifierExperiment, ck["config"], f"{path}:config")
-    model = StateNet(exp.width)
-    try:
-        model.load_state_dict(ck["model"])
-    except RuntimeError:
-        raise TlrError(f"{path}: its weights do not fit the network its config describes") from None
-    return model.eval(), exp
+    ck, exp = read_checkpoint(path, ClassifierExperiment, "a tlr classifier")
+    return load_weights(StateNet(exp.width), ck["model"], path), exp
 
 
 def export_onnx(checkpoint: str | Path, out: str | Path) -> dict:

@@ -15,33 +15,19 @@ import numpy as np
 import torch
 
 from tlr import __version__
-from tlr.config import from_dict
 from tlr.detector.config import DetectorExperiment
 from tlr.detector.model import Detector
 from tlr.errors import TlrError
 from tlr.io.files import atomic_path
+from tlr.io.models import load_weights, read_checkpoint
 
 log = logging.getLogger(__name__)
 FORMAT = "tlr-detector-1"
 
 
 def load_checkpoint(path: str | Path) -> tuple[Detector, DetectorExperiment, dict]:
-    path = Path(path)
-    if not path.is_file():
-        raise TlrError(f"checkpoint not found: {path}")
-    try:
-        ck = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as e:  # torch raises many types for a corrupt or foreign file
-        raise TlrError(f"{path}: not a readable PyTorch checkpoint ({type(e).__name__})") from None
-    if not isinstance(ck, dict) or "model" not in ck or "config" not in ck:
-        raise TlrError(f"{path}: not a tlr checkpoint (expected 'model' and 'config' entries)")
-    exp = from_dict(DetectorExperiment, ck["config"], f"{path}:config")
-    model = Detector(exp.model)
-    try:
-        model.load_state_dict(ck["model"])
-    except RuntimeError:  # missing, unexpected or mis-shaped tensors
-        raise TlrError(f"{path}: its weights do not fit the network its config describes") from None
-    return model.eval(), exp, ck
+    ck, exp = read_checkpoint(path, DetectorExperiment, "a tlr")
+    return load_weights(Detector(exp.model), ck["model"], path), exp, ck
 
 
 def export_onnx(checkpoint: str | Path, out: str | Path, *, check: bool = True, opset: int = 17,

@@ -4,7 +4,6 @@ any input frame size; shared numpy decode and NMS; boxes in original-frame pixel
 
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 
@@ -13,6 +12,7 @@ import numpy as np
 
 from tlr.detector.postprocess import Letterbox, Window, postprocess, to_input_tensor
 from tlr.errors import TlrError
+from tlr.io.models import read_tlr_onnx
 from tlr.types import Detections
 
 log = logging.getLogger(__name__)
@@ -21,21 +21,9 @@ DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "models" / "detector.on
 BACKENDS = ("auto", "openvino", "openvino-fp32", "onnxruntime")
 
 
-def _read_onnx_metadata(path: Path) -> dict:
+def _read_onnx_metadata(path: Path) -> tuple[dict, object]:
     """Metadata from the ONNX file through ONNX Runtime (no onnx package needed at run time)."""
-    import onnxruntime as ort
-
-    try:
-        sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
-    except Exception as e:
-        raise TlrError(f"{path}: not a loadable ONNX model ({str(e).splitlines()[0][:120]})") from None
-    raw = sess.get_modelmeta().custom_metadata_map
-    if raw.get("tlr_format") is None:
-        raise TlrError(f"{path}: an ONNX model without tlr metadata (export it with 'tlr export')")
-    meta = {k: json.loads(v) for k, v in raw.items()}
-    if meta["tlr_format"] != FORMAT:
-        raise TlrError(f"{path}: model format {meta['tlr_format']!r}, this tlr reads {FORMAT!r}")
-    return meta, sess
+    return read_tlr_onnx(path, FORMAT, "a tlr detector", "tlr export")
 
 
 class DetectorRuntime:
