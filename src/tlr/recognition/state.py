@@ -75,6 +75,8 @@ class LightStateFilter:
                 segments[-1][2] = ts
             else:
                 segments.append([lit, ts, ts])
+        if len(segments) < 2 * c.flash_min_cycles:   # a steady light (merging only removes runs)
+            return None
         dt = float(np.median(np.diff([ts for ts, _ in self._history])))
         # a run shorter than a phase can be, between two runs of the other kind, is a misread
         # frame or two (a dark lamp read green, a lit one read off), not a phase: merged away
