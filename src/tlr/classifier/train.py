@@ -181,7 +181,8 @@ def prepare(exp: ClassifierExperiment, out: Path) -> Patches:
         folder = out / f"synth_{d.synth_seed}_{d.synth_stills}"
         if not (folder / "labels.csv").exists():
             log.info("generating %d synthetic stills into %s", d.synth_stills, folder)
-            write_synth(SynthConfig(frames=d.synth_stills, seed=d.synth_seed, mode="stills", flashing_prob=0.2), folder)
+            # the generator's defaults, as `tlr synth --mode stills --seed S --frames N` writes them
+            write_synth(SynthConfig(frames=d.synth_stills, seed=d.synth_seed, mode="stills"), folder)
         parts.append(collect_patches(read_dataset(folder / "labels.csv"), min_height=d.min_height, real=False))
     return concat(parts)
 
