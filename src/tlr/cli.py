@@ -93,36 +93,43 @@ def cmd_synth(args) -> int:
     return 0
 
 
-def cmd_train(args) -> int:
+def _experiment(args, schema):
+    """The experiment YAML as ``schema``, with ``--out`` overriding ``train.out``."""
+    import dataclasses
+
     from tlr.config import load_config
+
+    exp = load_config(args.config, schema)
+    if args.out:
+        exp = dataclasses.replace(exp, train=dataclasses.replace(exp.train, out=args.out))
+    return exp
+
+
+def _needs_torch(e: ImportError) -> TlrError:
+    return TlrError(f"training needs torch: pip install torch==2.13.0 'tlr[train]' ({e.name} is missing)")
+
+
+def cmd_train(args) -> int:
     from tlr.detector.config import DetectorExperiment
 
-    exp = load_config(args.config, DetectorExperiment)
-    if args.out:
-        import dataclasses
-        exp = dataclasses.replace(exp, train=dataclasses.replace(exp.train, out=args.out))
+    exp = _experiment(args, DetectorExperiment)
     try:
         from tlr.detector.train import train
     except ImportError as e:
-        raise TlrError(f"training needs torch: pip install torch==2.13.0 'tlr[train]' ({e.name} is missing)") from None
+        raise _needs_torch(e) from None
     last = train(exp, resume=args.resume, max_steps=args.max_steps)
     print(f"checkpoint: {last}")
     return 0
 
 
 def cmd_train_classifier(args) -> int:
-    import dataclasses
-
     from tlr.classifier.config import ClassifierExperiment
-    from tlr.config import load_config
 
-    exp = load_config(args.config, ClassifierExperiment)
-    if args.out:
-        exp = dataclasses.replace(exp, train=dataclasses.replace(exp.train, out=args.out))
+    exp = _experiment(args, ClassifierExperiment)
     try:
         from tlr.classifier.train import export_onnx, train, write_card
     except ImportError as e:
-        raise TlrError(f"training needs torch: pip install torch==2.13.0 'tlr[train]' ({e.name} is missing)") from None
+        raise _needs_torch(e) from None
     ck = train(exp, max_steps=args.max_steps)
     print(f"checkpoint: {ck}")
     if args.export:
@@ -217,6 +224,24 @@ def cmd_eval_detection(args) -> int:
     result.update({"model": str(det.path), "backend": det.backend, "labels": [args.labels] + list(args.more_labels or []),
                    "split": args.split})
     print(format_table(result))
+    if args.json:
+        write_text(args.json, json.dumps(result, indent=2))
+    return 0
+
+
+def cmd_eval_classifier(args) -> int:
+    from tlr.classifier.evaluate import evaluate, format_result
+    from tlr.classifier.runtime import StateClassifier
+    from tlr.datasets import filter_split, read_dataset
+    from tlr.io.files import write_text
+
+    samples = filter_split(read_dataset(args.labels), args.split)
+    if not samples:
+        raise TlrError(f"no images in {args.labels}" + (f" with split {args.split!r}" if args.split else ""))
+    clf = StateClassifier(args.model, backend=args.backend, threads=args.threads)
+    result = evaluate(clf, samples, progress=_Progress("classifying"))
+    result.update({"model": str(clf.path), "backend": clf.backend, "labels": args.labels, "split": args.split})
+    print(format_result(result))
     if args.json:
         write_text(args.json, json.dumps(result, indent=2))
     return 0
@@ -462,6 +487,15 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--json", help="write the metrics here")
     runtime_args(q)
     q.set_defaults(func=cmd_eval_detection)
+
+    q = ev.add_parser("classifier", help="accuracy of the state classifier on the labelled boxes of a label file")
+    q.add_argument("--labels", required=True, help="label file (any readable format)")
+    q.add_argument("--split", help="only this split (e.g. val)")
+    q.add_argument("--model", help="classifier ONNX (default: the shipped one)")
+    q.add_argument("--backend", default="auto", choices=["auto", "openvino", "openvino-fp32", "onnxruntime"])
+    q.add_argument("--threads", type=int, default=1)
+    q.add_argument("--json", help="write the metrics here")
+    q.set_defaults(func=cmd_eval_classifier)
 
     q = ev.add_parser("tracking", help="single-target tracking protocol (paper 3.3)")
     q.add_argument("--labels", required=True)

@@ -73,3 +73,23 @@ def test_the_detector_refuses_the_classifier():
 
     with pytest.raises(TlrError, match="not a tlr detector"):
         DetectorRuntime(DEFAULT_CLASSIFIER)
+
+
+@pytest.mark.skipif(not DEFAULT_CLASSIFIER.exists(), reason="no shipped classifier")
+def test_eval_classifier_cli(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    from tlr.synth.generator import SynthConfig, write_synth
+
+    write_synth(SynthConfig(width=640, height=360, frames=4, seed=6, mode="stills"), tmp_path / "s")
+    run = lambda *a: subprocess.run([sys.executable, "-m", "tlr.cli", "eval", "classifier", *a],
+                                    capture_output=True, text=True, timeout=300)
+    r = run("--labels", str(tmp_path / "s" / "labels.csv"), "--json", str(tmp_path / "c.json"))
+    assert r.returncode == 0, r.stderr
+    data = json.loads((tmp_path / "c.json").read_text())
+    assert data["n"] > 0 and sum(map(sum, data["confusion"])) == data["n"] and "accuracy" in r.stdout
+    assert set(data["by_size"]) == {"0-10px", "10-20px", "20-px"}
+    r = run("--labels", str(tmp_path / "missing.csv"))
+    assert r.returncode == 2 and r.stderr.count("\n") == 1 and "not found" in r.stderr

@@ -25,7 +25,9 @@ import torch.nn.functional as F
 from tlr import __version__
 from tlr.classifier.config import ClassifierExperiment
 from tlr.classifier.crops import PAD_VALUE, crop_square
+from tlr.classifier.evaluate import HEIGHT_BINS, evaluate
 from tlr.classifier.model import StateNet
+from tlr.classifier.runtime import StateClassifier
 from tlr.datasets import filter_split, read_dataset
 from tlr.errors import TlrError
 from tlr.io.files import atomic_path, read_image
@@ -275,42 +277,10 @@ def _val_sets(exp: ClassifierExperiment) -> list[tuple[str, list]]:
     return sets
 
 
-HEIGHT_BINS = ((0, 10), (10, 20), (20, 10 ** 6))
-
-
-def evaluate(model_path: str | Path, samples) -> dict:
-    """Accuracy of the exported classifier on the labelled boxes of ``samples`` (don't-care and
-    boxes under 3 px skipped): overall, per class, by the light's longer side, and the confusion
-    matrix (rows true, columns predicted; red, yellow, green, off)."""
-    from tlr.classifier.runtime import StateClassifier
-
-    clf = StateClassifier(model_path)
-    y, pred, size = [], [], []
-    for s in samples:
-        keep = [j for j in range(len(s.boxes)) if LightState(int(s.states[j])).detector_class() >= 0
-                and max(s.boxes[j][2] - s.boxes[j][0], s.boxes[j][3] - s.boxes[j][1]) >= 3]
-        if not keep:
-            continue
-        p = clf(read_image(s.image), s.boxes[keep])
-        y += [LightState(int(s.states[j])).detector_class() for j in keep]
-        pred += list(p.argmax(1))
-        size += [float(max(s.boxes[j][2] - s.boxes[j][0], s.boxes[j][3] - s.boxes[j][1])) for j in keep]
-    y, pred, size = np.asarray(y, np.int64), np.asarray(pred, np.int64), np.asarray(size)
-    conf = np.zeros((4, 4), np.int64)
-    np.add.at(conf, (y, pred), 1)
-    by_size = {}
-    for lo, hi in HEIGHT_BINS:
-        k = (size >= lo) & (size < hi)
-        by_size[f"{lo}-{hi if hi < 10 ** 6 else ''}px"] = {"n": int(k.sum()),
-                                                          "accuracy": float(np.mean(y[k] == pred[k])) if k.any() else None}
-    return {"n": int(len(y)), "accuracy": float(np.mean(y == pred)) if len(y) else None, "by_size": by_size,
-            "confusion": conf.tolist()}
-
-
 def write_card(model_path: str | Path, exp: ClassifierExperiment, config_path: str | Path) -> Path:
     """``<model>.md`` beside the model: command, data, and the measured val accuracy."""
     model_path = Path(model_path)
-    results = {name: evaluate(model_path, samples) for name, samples in _val_sets(exp)}
+    results = {name: evaluate(StateClassifier(model_path), samples) for name, samples in _val_sets(exp)}
     ck = torch.load(Path(exp.train.out) / "classifier.pt", map_location="cpu", weights_only=False)
     lines = [f"# State classifier `{model_path.name}`", "",
              f"Command: `tlr train-classifier --config {config_path} --export {model_path}`", "",

@@ -1,0 +1,53 @@
+"""Accuracy of a state classifier on labelled boxes (no torch): what the model card reports and
+``tlr eval classifier`` prints."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tlr.io.files import read_image
+from tlr.types import DETECTOR_CLASSES, LightState
+
+HEIGHT_BINS = ((0, 10), (10, 20), (20, 10 ** 6))   # the light's longer side, frame pixels
+
+
+def _bin_name(lo: int, hi: int) -> str:
+    return f"{lo}-{hi if hi < 10 ** 6 else ''}px"
+
+
+def evaluate(classifier, samples, progress=None) -> dict:
+    """``classifier(frame, boxes) -> (N, 4)`` on the labelled boxes of ``samples`` (don't-care
+    boxes and boxes under 3 px skipped; red+yellow counts as red): accuracy overall and by the
+    light's longer side, and the confusion matrix (rows true, columns predicted; red, yellow,
+    green, off)."""
+    y, pred, size = [], [], []
+    for i, s in enumerate(samples):
+        keep = [j for j in range(len(s.boxes)) if LightState(int(s.states[j])).detector_class() >= 0
+                and max(s.boxes[j][2] - s.boxes[j][0], s.boxes[j][3] - s.boxes[j][1]) >= 3]
+        if keep:
+            p = classifier(read_image(s.image), s.boxes[keep])
+            y += [LightState(int(s.states[j])).detector_class() for j in keep]
+            pred += list(p.argmax(1))
+            size += [float(max(s.boxes[j][2] - s.boxes[j][0], s.boxes[j][3] - s.boxes[j][1])) for j in keep]
+        if progress:
+            progress(i + 1, len(samples))
+    y, pred, size = np.asarray(y, np.int64), np.asarray(pred, np.int64), np.asarray(size)
+    conf = np.zeros((4, 4), np.int64)
+    np.add.at(conf, (y, pred), 1)
+    by_size = {}
+    for lo, hi in HEIGHT_BINS:
+        k = (size >= lo) & (size < hi)
+        by_size[_bin_name(lo, hi)] = {"n": int(k.sum()), "accuracy": float(np.mean(y[k] == pred[k])) if k.any() else None}
+    return {"n": int(len(y)), "accuracy": float(np.mean(y == pred)) if len(y) else None, "by_size": by_size,
+            "confusion": conf.tolist()}
+
+
+def format_result(r: dict) -> str:
+    acc = "-" if r["accuracy"] is None else f"{r['accuracy']:.3f}"
+    lines = [f"lights {r['n']}  accuracy {acc}",
+             "  by size: " + "  ".join(f"{k} {'-' if b['accuracy'] is None else format(b['accuracy'], '.3f')} (n={b['n']})"
+                                       for k, b in r["by_size"].items()),
+             "  confusion (rows true, columns predicted " + "/".join(DETECTOR_CLASSES) + "):"]
+    for name, row in zip(DETECTOR_CLASSES, r["confusion"]):
+        lines.append(f"    {name:<7} " + " ".join(f"{v:6d}" for v in row))
+    return "\n".join(lines)
