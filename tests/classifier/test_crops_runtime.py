@@ -50,8 +50,12 @@ def test_shipped_classifier_reads_clear_heads(vertical):
 
 
 @pytest.mark.skipif(not DEFAULT_CLASSIFIER.exists(), reason="no shipped classifier")
-def test_no_boxes_gives_no_rows():
-    assert StateClassifier()(np.zeros((10, 10, 3), np.uint8), np.zeros((0, 4))).shape == (0, 4)
+def test_no_boxes_gives_no_rows_and_grey_frames_are_read():
+    clf = StateClassifier()
+    assert clf(np.zeros((10, 10, 3), np.uint8), np.zeros((0, 4))).shape == (0, 4)
+    frame, box = _scene(LightState.RED, 24)
+    grey = clf(frame[..., 1].copy(), box[None])
+    assert grey.shape == (1, 4) and abs(float(grey.sum()) - 1) < 1e-4
 
 
 def test_refuses_missing_foreign_and_corrupt_models(tmp_path):

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from tlr.classifier.crops import crops_batch
@@ -56,6 +57,9 @@ class StateClassifier:
         return cls(run.model, backend=run.backend) if run.enabled else None
 
     def crops(self, frame: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+        """(N, S, S, 3) BGR uint8 crops of ``boxes`` (xyxy) in ``frame`` (BGR, or grey: converted)."""
+        if frame.ndim == 2 or frame.shape[2] == 1:
+            frame = cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR)
         return crops_batch(frame, np.asarray(boxes, np.float32).reshape(-1, 4), self.size, self.context)
 
     def probs_of_crops(self, crops_bgr: np.ndarray) -> np.ndarray:
