@@ -20,6 +20,7 @@ mser:
 roi:                       # the detector on a window around each tracked light, every frame
   enabled: true
   size: 96                 # window side in network pixels (multiple of 32)
+  small_size: 0            # 64: lights whose context fits get a 64-pixel window, as sharp (measured: README)
   context: 3.0             # window side >= this many times the light's long side
   zoom: 1.25               # windows up to 1.25x finer than the full frame, never finer than native pixels
   max_targets: 16

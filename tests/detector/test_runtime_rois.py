@@ -77,3 +77,30 @@ def test_zoomed_windows_look_at_a_shrunk_frame_in_its_own_pixels(monkeypatch):
             assert all(len(d) and iou_matrix(t[None], d.xyxy).max() >= 0.5 for t, d in zip(truth, found))
     with pytest.raises(TlrError, match="zoom"):
         det.detect_rois(frame, truth, zoom=0.5)
+
+
+def test_small_windows_for_small_lights_keep_the_sharpness(monkeypatch):
+    """``small_size``: a light whose context fits in 64 network pixels gets a 64-pixel window at
+    the same scale (frame pixels per network pixel) as its 96-pixel window would have, and is
+    still found; a light too large for it keeps the 96-pixel window."""
+    import tlr.detector.runtime as runtime
+
+    made = []   # (scale, network size) of every window
+
+    class Recording(Window):
+        def apply(self, frame, size):
+            made.append((self.scale, size))
+            return super().apply(frame, size)
+
+    monkeypatch.setattr(runtime, "Window", Recording)
+    det = DetectorRuntime(threads=1)
+    small, small_truth = scene(14)                 # context 3 x 14 = 42 px <= 64
+    found = det.detect_rois(small, small_truth + np.array([2, -1, 2, -1], np.float32), zoom=1.25, small_size=64)
+    assert made == [(1.0, 64), (1.0, 64)]          # native pixels, as at 96
+    assert all(len(d) and iou_matrix(t[None], d.xyxy).max() >= 0.5 for t, d in zip(small_truth, found))
+    made.clear()
+    large, large_truth = scene(28)                 # 3 x 28 = 84 px > 64: the usual 96-pixel window
+    found = det.detect_rois(large, large_truth, zoom=1.25, small_size=64)
+    assert [n for _, n in made] == [96, 96] and all(len(d) for d in found)
+    with pytest.raises(TlrError, match="multiple of 32"):
+        det.detect_rois(large, large_truth, small_size=50)

@@ -51,7 +51,7 @@ class DetectorRuntime:
         dims = ort_sess.get_inputs()[0].shape
         # windows around tracked lights need a model exported with dynamic axes (tlr export does)
         self.roi_capable = not all(isinstance(d, int) for d in dims)
-        self._roi = None   # (size, infer request, outputs) of the windows model, compiled on first use
+        self._roi = {}     # window size -> (infer request, outputs) of its windows model, compiled on first use
         self.input_width, self.input_height = meta["tlr_input_size"]
         self.strides = tuple(meta["tlr_strides"])
         self.class_names = meta["tlr_class_names"]
@@ -133,19 +133,21 @@ class DetectorRuntime:
                            nms_iou=self.nms_iou, max_detections=self.max_detections)
 
     def detect_rois(self, frame: np.ndarray, boxes: np.ndarray, *, size: int = 96, context: float = 3.0,
-                    score_threshold: float | None = None, zoom: float = 1.0) -> list[Detections]:
+                    score_threshold: float | None = None, zoom: float = 1.0, small_size: int = 0) -> list[Detections]:
         """Detect inside a square window around each of ``boxes`` (xyxy, frame pixels): one batch
         of ``size`` x ``size`` network inputs. A window is ``context`` times the box's long side,
         and never smaller than ``size`` network pixels at ``zoom`` times the full frame's scale
         (but never finer than the frame's own pixels where the full frame is shrunk), so a small
-        light is seen at least as sharply as in a full-frame detection. Returns one ``Detections``
-        per box, in frame pixels. Thread-safe against ``__call__`` (its own compiled model and
-        request)."""
+        light is seen at least as sharply as in a full-frame detection. ``small_size`` (a
+        multiple of 32, 0: off): a light whose ``context`` fits in that many network pixels at the
+        same scale gets a window of that size instead (as sharp, less around it; a second batch).
+        Returns one ``Detections`` per box, in frame pixels. Thread-safe against ``__call__`` (its
+        own compiled models and requests)."""
         if not self.roi_capable:
             raise TlrError(f"{self.path}: fixed input size; windows around tracks need a model exported "
                            "with dynamic axes (re-export it with 'tlr export')")
-        if size % 32:
-            raise TlrError(f"window size must be a multiple of 32, got {size}")
+        if size % 32 or small_size % 32 or small_size < 0:
+            raise TlrError(f"window sizes must be a multiple of 32, got {size} and {small_size}")
         boxes = np.asarray(boxes, np.float32).reshape(-1, 4)
         if len(boxes) == 0:
             return []
@@ -156,22 +158,29 @@ class DetectorRuntime:
             raise TlrError(f"window zoom must be >= 1, got {zoom}")
         full = Letterbox.fit(W, H, self.input_width, self.input_height).scale
         finest = min(full * zoom, max(full, 1.0))   # network pixels per frame pixel, at most
-        windows, crops = [], []
-        for x1, y1, x2, y2 in boxes:
-            side = max(size / finest, context * max(x2 - x1, y2 - y1))
-            win = Window((x1 + x2 - side) / 2, (y1 + y2 - side) / 2, size / side, W, H)
+        windows, groups = [], {}
+        for k, (x1, y1, x2, y2) in enumerate(boxes):
+            need = context * max(x2 - x1, y2 - y1)
+            net = small_size if 0 < small_size < size and need <= small_size / finest else size
+            side = max(net / finest, need)
+            win = Window((x1 + x2 - side) / 2, (y1 + y2 - side) / 2, net / side, W, H)
             windows.append(win)
-            crops.append(win.apply(frame, size))
-        batch = np.stack(crops)
-        if self._ov is not None:
-            if self._roi is None or self._roi[0] != size:
-                compiled = self._compile_openvino(self.path, [-1, 3, size, size])
-                self._roi = (size, compiled.create_infer_request(), compiled.outputs)
-            _, request, outputs = self._roi
-            res = request.infer({0: batch})
-            outs = [res[o] for o in outputs]
-        else:
-            outs = self._sess.run(None, {"image": cv2.dnn.blobFromImages(list(batch), 1.0 / 255.0, swapRB=True)})
+            groups.setdefault(net, []).append((k, win.apply(frame, net)))
         thr = self.score_threshold if score_threshold is None else score_threshold
-        return [postprocess([o[i] for o in outs], self.strides, win, score_threshold=thr, nms_iou=self.nms_iou,
-                            max_detections=self.max_detections) for i, win in enumerate(windows)]
+        found: list[Detections | None] = [None] * len(boxes)
+        for net, items in groups.items():
+            outs = self._infer_windows(np.stack([c for _, c in items]), net)
+            for i, (k, _) in enumerate(items):
+                found[k] = postprocess([o[i] for o in outs], self.strides, windows[k], score_threshold=thr,
+                                       nms_iou=self.nms_iou, max_detections=self.max_detections)
+        return found
+
+    def _infer_windows(self, batch: np.ndarray, size: int) -> list[np.ndarray]:
+        if self._ov is not None:
+            if size not in self._roi:
+                compiled = self._compile_openvino(self.path, [-1, 3, size, size])
+                self._roi[size] = (compiled.create_infer_request(), compiled.outputs)
+            request, outputs = self._roi[size]
+            res = request.infer({0: batch})
+            return [res[o] for o in outputs]
+        return self._sess.run(None, {"image": cv2.dnn.blobFromImages(list(batch), 1.0 / 255.0, swapRB=True)})

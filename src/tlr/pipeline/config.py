@@ -41,6 +41,8 @@ class RoiConfig:
 
     enabled: bool = True
     size: int = 96                    # window side in network pixels (a multiple of 32)
+    small_size: int = 0               # a light whose context fits in this many network pixels (at the same
+                                      # sharpness) gets a window this small instead (0: every window is `size`)
     context: float = 3.0              # window side >= this many times the light's long side
     zoom: float = 1.25                # windows up to this many times finer than the full-frame detection (never
                                       # finer than the frame's own pixels where the full frame is shrunk; 1280x720:

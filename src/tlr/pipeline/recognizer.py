@@ -174,8 +174,9 @@ class Recognizer:
         if not todo and not later:
             return
         boxes = np.concatenate([cur.xyxy[todo].reshape(-1, 4), cands[later].reshape(-1, 4)]).astype(np.float32)
+        extra = {"small_size": rc.small_size} if rc.small_size else {}
         found = self.roi_detector(frame, boxes, size=rc.size, context=rc.context, score_threshold=rc.score_threshold,
-                                  zoom=rc.zoom)
+                                  zoom=rc.zoom, **extra)
         self._confirm_candidates(index, frame, cands, cand_frames, later, found[len(todo):])
         for k, d in zip(todo, found[: len(todo)]):
             if len(d) == 0:
