@@ -230,17 +230,22 @@ def cmd_eval_detection(args) -> int:
 
 
 def cmd_eval_classifier(args) -> int:
-    from tlr.classifier.evaluate import evaluate, format_result
+    from tlr.classifier.evaluate import evaluate, evaluate_crops, format_result
     from tlr.classifier.runtime import StateClassifier
     from tlr.datasets import filter_split, read_dataset
     from tlr.io.files import write_text
 
-    samples = filter_split(read_dataset(args.labels), args.split)
-    if not samples:
-        raise TlrError(f"no images in {args.labels}" + (f" with split {args.split!r}" if args.split else ""))
+    if args.labels:
+        samples = filter_split(read_dataset(args.labels), args.split)
+        if not samples:
+            raise TlrError(f"no images in {args.labels}" + (f" with split {args.split!r}" if args.split else ""))
     clf = StateClassifier(args.model, backend=args.backend, threads=args.threads)
-    result = evaluate(clf, samples, progress=_Progress("classifying"))
-    result.update({"model": str(clf.path), "backend": clf.backend, "labels": args.labels, "split": args.split})
+    if args.labels:
+        result = evaluate(clf, samples, progress=_Progress("classifying"))
+    else:
+        result = evaluate_crops(clf, args.crops, progress=_Progress("classifying"))
+    result.update({"model": str(clf.path), "backend": clf.backend, "labels": args.labels, "crops": args.crops,
+                   "split": args.split})
     print(format_result(result))
     if args.json:
         write_text(args.json, json.dumps(result, indent=2))
@@ -488,8 +493,10 @@ def build_parser() -> argparse.ArgumentParser:
     runtime_args(q)
     q.set_defaults(func=cmd_eval_detection)
 
-    q = ev.add_parser("classifier", help="accuracy of the state classifier on the labelled boxes of a label file")
-    q.add_argument("--labels", required=True, help="label file (any readable format)")
+    q = ev.add_parser("classifier", help="accuracy of the state classifier on labelled boxes or a folder of crops")
+    which = q.add_mutually_exclusive_group(required=True)
+    which.add_argument("--labels", help="label file (any readable format)")
+    which.add_argument("--crops", help="folder of single-light crops in red/ yellow/ green/ [off/]")
     q.add_argument("--split", help="only this split (e.g. val)")
     q.add_argument("--model", help="classifier ONNX (default: the shipped one)")
     q.add_argument("--backend", default="auto", choices=["auto", "openvino", "openvino-fp32", "onnxruntime"])

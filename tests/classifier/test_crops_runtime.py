@@ -97,3 +97,24 @@ def test_eval_classifier_cli(tmp_path):
     assert set(data["by_size"]) == {"0-10px", "10-20px", "20-px"}
     r = run("--labels", str(tmp_path / "missing.csv"))
     assert r.returncode == 2 and r.stderr.count("\n") == 1 and "not found" in r.stderr
+
+
+@pytest.mark.skipif(not DEFAULT_CLASSIFIER.exists(), reason="no shipped classifier")
+def test_eval_classifier_on_a_folder_of_crops(tmp_path):
+    """Crops whose whole image is the light, in red/ green/ ...: drawn heads cut tight."""
+    import json
+    import subprocess
+    import sys
+
+    from tlr.io.files import write_image
+
+    for state, name in ((LightState.RED, "red"), (LightState.GREEN, "green")):
+        for k, height in enumerate((20, 40)):
+            frame, box = _scene(state, height)
+            x1, y1, x2, y2 = (int(round(v)) for v in box)
+            write_image(tmp_path / "crops" / name / f"{k}.png", frame[y1:y2, x1:x2])
+    r = subprocess.run([sys.executable, "-m", "tlr.cli", "eval", "classifier", "--crops", str(tmp_path / "crops"),
+                        "--json", str(tmp_path / "c.json")], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    data = json.loads((tmp_path / "c.json").read_text())
+    assert data["n"] == 4 and data["accuracy"] == 1.0, data

@@ -3,16 +3,71 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import cv2
 import numpy as np
 
+from tlr.errors import TlrError
 from tlr.io.files import read_image
 from tlr.types import DETECTOR_CLASSES, LightState
+
+CROP_CLASSES = {"red": 0, "yellow": 1, "green": 2, "off": 3}
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp")
 
 HEIGHT_BINS = ((0, 10), (10, 20), (20, 10 ** 6))   # the light's longer side, frame pixels
 
 
 def _bin_name(lo: int, hi: int) -> str:
     return f"{lo}-{hi if hi < 10 ** 6 else ''}px"
+
+
+def crop_folder(folder: str | Path) -> list[tuple[Path, int]]:
+    """(image, class) of every single-light crop in ``folder``'s ``red/ yellow/ green/ [off/]``."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise TlrError(f"crop folder not found: {folder}")
+    items = [(p, cls) for name, cls in CROP_CLASSES.items() if (folder / name).is_dir()
+             for p in sorted((folder / name).iterdir()) if p.suffix.lower() in IMAGE_SUFFIXES]
+    if not items:
+        raise TlrError(f"{folder}: no crops in red/ yellow/ green/ or off/")
+    return items
+
+
+def as_frame(crop: np.ndarray, context: float) -> tuple[np.ndarray, np.ndarray]:
+    """A crop whose whole image is the light, as a frame with room for the classifier's context
+    (its own border repeated, as in training) and the light's box in it."""
+    h, w = crop.shape[:2]
+    pad = int(np.ceil(max(h, w) * max(context - 1, 0) / 2)) + 1
+    frame = cv2.copyMakeBorder(crop, pad, pad, pad, pad, cv2.BORDER_REPLICATE)
+    return frame, np.array([[pad, pad, pad + w, pad + h]], np.float32)
+
+
+def _result(y: list, pred: list, size: list) -> dict:
+    y, pred, size = np.asarray(y, np.int64), np.asarray(pred, np.int64), np.asarray(size)
+    conf = np.zeros((4, 4), np.int64)
+    np.add.at(conf, (y, pred), 1)
+    by_size = {}
+    for lo, hi in HEIGHT_BINS:
+        k = (size >= lo) & (size < hi)
+        by_size[_bin_name(lo, hi)] = {"n": int(k.sum()), "accuracy": float(np.mean(y[k] == pred[k])) if k.any() else None}
+    return {"n": int(len(y)), "accuracy": float(np.mean(y == pred)) if len(y) else None, "by_size": by_size,
+            "confusion": conf.tolist()}
+
+
+def evaluate_crops(classifier, folder: str | Path, progress=None) -> dict:
+    """As ``evaluate``, on a folder of single-light crops (``crop_folder``)."""
+    items = crop_folder(folder)
+    y, pred, size = [], [], []
+    for i, (path, cls) in enumerate(items):
+        crop = read_image(path)
+        frame, box = as_frame(crop, classifier.context)
+        y.append(cls)
+        pred.append(int(classifier(frame, box)[0].argmax()))
+        size.append(float(max(crop.shape[:2])))
+        if progress:
+            progress(i + 1, len(items))
+    return _result(y, pred, size)
 
 
 def evaluate(classifier, samples, progress=None) -> dict:
@@ -31,15 +86,7 @@ def evaluate(classifier, samples, progress=None) -> dict:
             size += [float(max(s.boxes[j][2] - s.boxes[j][0], s.boxes[j][3] - s.boxes[j][1])) for j in keep]
         if progress:
             progress(i + 1, len(samples))
-    y, pred, size = np.asarray(y, np.int64), np.asarray(pred, np.int64), np.asarray(size)
-    conf = np.zeros((4, 4), np.int64)
-    np.add.at(conf, (y, pred), 1)
-    by_size = {}
-    for lo, hi in HEIGHT_BINS:
-        k = (size >= lo) & (size < hi)
-        by_size[_bin_name(lo, hi)] = {"n": int(k.sum()), "accuracy": float(np.mean(y[k] == pred[k])) if k.any() else None}
-    return {"n": int(len(y)), "accuracy": float(np.mean(y == pred)) if len(y) else None, "by_size": by_size,
-            "confusion": conf.tolist()}
+    return _result(y, pred, size)
 
 
 def format_result(r: dict) -> str:

@@ -25,7 +25,7 @@ import torch.nn.functional as F
 from tlr import __version__
 from tlr.classifier.config import ClassifierExperiment
 from tlr.classifier.crops import PAD_VALUE, crop_square
-from tlr.classifier.evaluate import HEIGHT_BINS, evaluate
+from tlr.classifier.evaluate import HEIGHT_BINS, crop_folder, evaluate
 from tlr.classifier.model import StateNet
 from tlr.classifier.runtime import StateClassifier
 from tlr.datasets import filter_split, read_dataset
@@ -38,7 +38,6 @@ log = logging.getLogger(__name__)
 FORMAT = "tlr-classifier-1"
 PATCH_CONTEXT = 2.5
 PATCH_MAX = 64
-CROP_CLASSES = {"red": 0, "yellow": 1, "green": 2, "off": 3}
 
 
 @dataclass
@@ -92,20 +91,12 @@ def collect_patches(samples, *, min_height: float, real: bool) -> Patches:
 def collect_crop_folder(folder: str | Path) -> Patches:
     """Single-light crops whose whole image is the light (``red/ yellow/ green/ [off/]``); the
     context around them is their own border, repeated."""
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise TlrError(f"crop folder not found: {folder}")
     images, boxes, labels, heights = [], [], [], []
-    for name, cls in CROP_CLASSES.items():
-        for path in sorted((folder / name).glob("*")) if (folder / name).is_dir() else []:
-            if path.suffix.lower() not in (".jpg", ".jpeg", ".png", ".bmp"):
-                continue
-            img = read_image(path)
-            h, w = img.shape[:2]
-            p, b = _patch(img, np.array([0, 0, w, h], np.float32), cv2.BORDER_REPLICATE)
-            images.append(p); boxes.append(b); labels.append(cls); heights.append(float(max(h, w)))
-    if not images:
-        raise TlrError(f"{folder}: no crops in red/ yellow/ green/ or off/")
+    for path, cls in crop_folder(folder):
+        img = read_image(path)
+        h, w = img.shape[:2]
+        p, b = _patch(img, np.array([0, 0, w, h], np.float32), cv2.BORDER_REPLICATE)
+        images.append(p); boxes.append(b); labels.append(cls); heights.append(float(max(h, w)))
     return Patches(images, np.asarray(boxes, np.float32), np.asarray(labels, np.int64),
                    np.asarray(heights, np.float32), np.ones(len(images), bool))
 
