@@ -240,15 +240,22 @@ def cmd_eval_classifier(args) -> int:
         if not samples:
             raise TlrError(f"no images in {args.labels}" + (f" with split {args.split!r}" if args.split else ""))
     clf = StateClassifier(args.model, backend=args.backend, threads=args.threads)
+    errors = [] if args.errors else None
     if args.labels:
-        result = evaluate(clf, samples, progress=_Progress("classifying"))
+        result = evaluate(clf, samples, progress=_Progress("classifying"), errors=errors)
     else:
-        result = evaluate_crops(clf, args.crops, progress=_Progress("classifying"))
+        result = evaluate_crops(clf, args.crops, progress=_Progress("classifying"), errors=errors)
     result.update({"model": str(clf.path), "backend": clf.backend, "labels": args.labels, "crops": args.crops,
                    "split": args.split})
     print(format_result(result))
     if args.json:
         write_text(args.json, json.dumps(result, indent=2))
+    if args.errors:
+        from tlr.io.files import write_image
+        from tlr.viz import crop_mosaic
+
+        write_image(args.errors, crop_mosaic(errors[:args.max_errors]))
+        print(f"wrote {args.errors}: {min(len(errors), args.max_errors)} of {len(errors)} misread lights (true>predicted)")
     return 0
 
 
@@ -502,6 +509,8 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--backend", default="auto", choices=["auto", "openvino", "openvino-fp32", "onnxruntime"])
     q.add_argument("--threads", type=int, default=1)
     q.add_argument("--json", help="write the metrics here")
+    q.add_argument("--errors", help="write the misread lights' crops as one image here (PNG or JPEG)")
+    q.add_argument("--max-errors", type=int, default=120, help="at most this many crops in --errors")
     q.set_defaults(func=cmd_eval_classifier)
 
     q = ev.add_parser("tracking", help="single-target tracking protocol (paper 3.3)")

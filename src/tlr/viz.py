@@ -74,3 +74,17 @@ def zoom_crops(frame: np.ndarray, boxes: np.ndarray, size: int = 96, n: int = 8)
         s = size / crop.shape[0]
         tiles.append(cv2.resize(crop, (max(1, int(crop.shape[1] * s)), size), interpolation=cv2.INTER_NEAREST))
     return np.concatenate(tiles, axis=1) if tiles else None
+
+
+def crop_mosaic(tiles: list[tuple[np.ndarray, str, LightState]], cols: int = 12, size: int = 96) -> np.ndarray:
+    """A grid of small crops (each enlarged to ``size`` px, nearest neighbour) with a caption
+    under each in the colour of its state: for looking at what a classifier got wrong."""
+    cell_h = size + 16
+    rows = max(1, -(-len(tiles) // cols))
+    out = np.full((rows * cell_h, cols * size, 3), 32, np.uint8)
+    for k, (crop, caption, state) in enumerate(tiles):
+        r, c = divmod(k, cols)
+        y, x = r * cell_h, c * size
+        out[y:y + size, x:x + size] = cv2.resize(crop, (size, size), interpolation=cv2.INTER_NEAREST)
+        cv2.putText(out, caption, (x + 3, y + size + 12), cv2.FONT_HERSHEY_SIMPLEX, 0.38, STATE_BGR[state], 1, cv2.LINE_AA)
+    return out

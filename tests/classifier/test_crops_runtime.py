@@ -113,8 +113,14 @@ def test_eval_classifier_on_a_folder_of_crops(tmp_path):
             frame, box = _scene(state, height)
             x1, y1, x2, y2 = (int(round(v)) for v in box)
             write_image(tmp_path / "crops" / name / f"{k}.png", frame[y1:y2, x1:x2])
+    frame, box = _scene(LightState.RED, 30)      # a red head filed under green: one misread
+    x1, y1, x2, y2 = (int(round(v)) for v in box)
+    write_image(tmp_path / "crops" / "green" / "wrong.png", frame[y1:y2, x1:x2])
     r = subprocess.run([sys.executable, "-m", "tlr.cli", "eval", "classifier", "--crops", str(tmp_path / "crops"),
-                        "--json", str(tmp_path / "c.json")], capture_output=True, text=True, timeout=300)
+                        "--json", str(tmp_path / "c.json"), "--errors", str(tmp_path / "e.png")],
+                       capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     data = json.loads((tmp_path / "c.json").read_text())
-    assert data["n"] == 4 and data["accuracy"] == 1.0, data
+    assert data["n"] == 5 and abs(data["accuracy"] - 0.8) < 1e-9 and data["confusion"][2][0] == 1, data
+    from tlr.io.files import read_image
+    assert read_image(tmp_path / "e.png").shape == (96 + 16, 12 * 96, 3) and "1 of 1 misread" in r.stdout

@@ -55,7 +55,18 @@ def _result(y: list, pred: list, size: list) -> dict:
             "confusion": conf.tolist()}
 
 
-def evaluate_crops(classifier, folder: str | Path, progress=None) -> dict:
+def _keep_errors(errors, classifier, frame, boxes, y, pred) -> None:
+    """The classifier's own input crops of the misread boxes, with "true>predicted" captions."""
+    if errors is None:
+        return
+    wrong = [k for k, (t, p) in enumerate(zip(y, pred)) if t != p]
+    if wrong:
+        crops = classifier.crops(frame, np.asarray(boxes)[wrong])
+        for k, c in zip(wrong, crops):
+            errors.append((c, f"{DETECTOR_CLASSES[y[k]]}>{DETECTOR_CLASSES[pred[k]]}", LightState(int(pred[k]))))
+
+
+def evaluate_crops(classifier, folder: str | Path, progress=None, errors: list | None = None) -> dict:
     """As ``evaluate``, on a folder of single-light crops (``crop_folder``)."""
     items = crop_folder(folder)
     y, pred, size = [], [], []
@@ -65,25 +76,30 @@ def evaluate_crops(classifier, folder: str | Path, progress=None) -> dict:
         y.append(cls)
         pred.append(int(classifier(frame, box)[0].argmax()))
         size.append(float(max(crop.shape[:2])))
+        _keep_errors(errors, classifier, frame, box, y[-1:], pred[-1:])
         if progress:
             progress(i + 1, len(items))
     return _result(y, pred, size)
 
 
-def evaluate(classifier, samples, progress=None) -> dict:
+def evaluate(classifier, samples, progress=None, errors: list | None = None) -> dict:
     """``classifier(frame, boxes) -> (N, 4)`` on the labelled boxes of ``samples`` (don't-care
     boxes and boxes under 3 px skipped; red+yellow counts as red): accuracy overall and by the
     light's longer side, and the confusion matrix (rows true, columns predicted; red, yellow,
-    green, off)."""
+    green, off). ``errors``: a list that receives (crop, caption, predicted state) of every
+    misread light (needs ``classifier.crops``)."""
     y, pred, size = [], [], []
     for i, s in enumerate(samples):
         keep = [j for j in range(len(s.boxes)) if LightState(int(s.states[j])).detector_class() >= 0
                 and max(s.boxes[j][2] - s.boxes[j][0], s.boxes[j][3] - s.boxes[j][1]) >= 3]
         if keep:
-            p = classifier(read_image(s.image), s.boxes[keep])
-            y += [LightState(int(s.states[j])).detector_class() for j in keep]
-            pred += list(p.argmax(1))
+            frame = read_image(s.image)
+            p = classifier(frame, s.boxes[keep])
+            truth = [LightState(int(s.states[j])).detector_class() for j in keep]
+            y += truth
+            pred += [int(v) for v in p.argmax(1)]
             size += [float(max(s.boxes[j][2] - s.boxes[j][0], s.boxes[j][3] - s.boxes[j][1])) for j in keep]
+            _keep_errors(errors, classifier, frame, s.boxes[keep], truth, pred[-len(keep):])
         if progress:
             progress(i + 1, len(samples))
     return _result(y, pred, size)
