@@ -51,8 +51,8 @@ VARIANTS = {
     "0.1 hue + 0.1 position + detector": (0.1, 0.1, 1.0, None),
     "classifier": (0.0, 0.0, None, 1.0),
     "detector + classifier": (0.0, 0.0, 1.0, 1.0),
-    "0.25 hue + detector + 0.5 classifier (shipped)": (0.25, 0.0, 1.0, 0.5),
-    "0.25 hue + detector + classifier": (0.25, 0.0, 1.0, 1.0),
+    "0.25 hue + detector + 0.5 classifier": (0.25, 0.0, 1.0, 0.5),
+    "0.25 hue + detector + classifier (shipped)": (0.25, 0.0, 1.0, 1.0),
     "0.25 hue + detector + 2 classifier": (0.25, 0.0, 1.0, 2.0),
 }
 SMALL_PX = 10   # the synthetic lights shorter than this are also scored on their own

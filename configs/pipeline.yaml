@@ -40,7 +40,7 @@ colour:
   hue_weight: 0.25         # cue exponents, measured in benchmarks/results/colour_cues.md
   position_weight: 0.0
   detector_weight: 1.0
-  classifier_weight: 0.5
+  classifier_weight: 1.0
 state:
   hold_s: 1.0
   green_hold_s: 0.3

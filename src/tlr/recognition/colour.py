@@ -35,7 +35,7 @@ class ColourConfig:
     hue_weight: float = 0.25       # exponents of the three cues in the product
     position_weight: float = 0.0   # (measured: benchmarks/results/colour_cues.md)
     detector_weight: float = 1.0
-    classifier_weight: float = 0.5 # the state classifier on the light's crop (tlr.classifier), when one runs
+    classifier_weight: float = 1.0 # the state classifier on the light's crop (tlr.classifier), when one runs
     floor: float = 0.05            # every cue's probability is mixed with this much uniform
 
 
