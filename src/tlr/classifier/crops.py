@@ -32,6 +32,12 @@ def crop_square(frame: np.ndarray, box, size: int, context: float) -> np.ndarray
     return cv2.resize(patch, (size, size), interpolation=cv2.INTER_AREA if n > size else cv2.INTER_LINEAR)
 
 
+def network_input(crops_bgr: np.ndarray) -> np.ndarray:
+    """(N, S, S, 3) BGR 0..255 -> (N, 3, S, S) float32 RGB 0..1: what the network takes, in
+    training and at run time alike."""
+    return np.ascontiguousarray(np.asarray(crops_bgr)[..., ::-1].transpose(0, 3, 1, 2), dtype=np.float32) * (1 / 255.0)
+
+
 def crops_batch(frame: np.ndarray, boxes: np.ndarray, size: int, context: float) -> np.ndarray:
     """(N, size, size, 3) uint8 crops of every box."""
     out = np.empty((len(boxes), size, size, 3), np.uint8)

@@ -22,6 +22,17 @@ def _bin_name(lo: int, hi: int) -> str:
     return f"{lo}-{hi if hi < 10 ** 6 else ''}px"
 
 
+def labelled_lights(sample, min_height: float = 3.0) -> tuple[list[int], list[int], list[float]]:
+    """The boxes of ``sample`` a classifier learns from and is scored on: (indices, classes,
+    longer sides); don't-care boxes and boxes shorter than ``min_height`` px left out."""
+    idx, cls, size = [], [], []
+    for j, (box, state) in enumerate(zip(sample.boxes, sample.states)):
+        c, long_side = LightState(int(state)).detector_class(), float(max(box[2] - box[0], box[3] - box[1]))
+        if c >= 0 and long_side >= min_height:
+            idx.append(j); cls.append(c); size.append(long_side)
+    return idx, cls, size
+
+
 def crop_folder(folder: str | Path) -> list[tuple[Path, int]]:
     """(image, class) of every single-light crop in ``folder``'s ``red/ yellow/ green/ [off/]``."""
     folder = Path(folder)
@@ -90,15 +101,13 @@ def evaluate(classifier, samples, progress=None, errors: list | None = None) -> 
     misread light (needs ``classifier.crops``)."""
     y, pred, size = [], [], []
     for i, s in enumerate(samples):
-        keep = [j for j in range(len(s.boxes)) if LightState(int(s.states[j])).detector_class() >= 0
-                and max(s.boxes[j][2] - s.boxes[j][0], s.boxes[j][3] - s.boxes[j][1]) >= 3]
+        keep, truth, sizes = labelled_lights(s)
         if keep:
             frame = read_image(s.image)
             p = classifier(frame, s.boxes[keep])
-            truth = [LightState(int(s.states[j])).detector_class() for j in keep]
             y += truth
             pred += [int(v) for v in p.argmax(1)]
-            size += [float(max(s.boxes[j][2] - s.boxes[j][0], s.boxes[j][3] - s.boxes[j][1])) for j in keep]
+            size += sizes
             _keep_errors(errors, classifier, frame, s.boxes[keep], truth, pred[-len(keep):])
         if progress:
             progress(i + 1, len(samples))

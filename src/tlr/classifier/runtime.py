@@ -10,7 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from tlr.classifier.crops import crops_batch
+from tlr.classifier.crops import crops_batch, network_input
 from tlr.errors import TlrError
 from tlr.io.models import read_tlr_onnx
 
@@ -65,8 +65,7 @@ class StateClassifier:
     def probs_of_crops(self, crops_bgr: np.ndarray) -> np.ndarray:
         if len(crops_bgr) == 0:
             return np.zeros((0, 4), np.float32)
-        x = np.ascontiguousarray(crops_bgr[..., ::-1].transpose(0, 3, 1, 2), dtype=np.float32) * (1 / 255.0)
-        logits = np.asarray(self._run(x), np.float32)
+        logits = np.asarray(self._run(network_input(crops_bgr)), np.float32)
         e = np.exp(logits - logits.max(1, keepdims=True))
         return (e / e.sum(1, keepdims=True)).astype(np.float32)
 

@@ -1,5 +1,5 @@
-"""``tlr train-classifier``: train the state classifier on crops of labelled lights, evaluate it
-on the val lights against the detector's own classifier, and export it to ONNX.
+"""``tlr train-classifier``: train the state classifier on crops of labelled lights, export it
+to ONNX, and write its card (accuracy on the val lights' labelled boxes).
 
 Every labelled light becomes a patch (a square of 2.5 times its longer side around it, at most
 64 px, area-averaged down); each training view is a crop of that patch around a jittered box,
@@ -24,18 +24,17 @@ import torch.nn.functional as F
 
 from tlr import __version__
 from tlr.classifier.config import ClassifierExperiment
-from tlr.classifier.crops import PAD_VALUE, crop_square
-from tlr.classifier.evaluate import HEIGHT_BINS, crop_folder, evaluate
+from tlr.classifier.crops import PAD_VALUE, crop_square, network_input
+from tlr.classifier.evaluate import HEIGHT_BINS, crop_folder, evaluate, labelled_lights
 from tlr.classifier.model import StateNet
-from tlr.classifier.runtime import StateClassifier
+from tlr.classifier.runtime import FORMAT, StateClassifier
 from tlr.datasets import filter_split, read_dataset
 from tlr.errors import TlrError
 from tlr.io.files import atomic_path, read_image
 from tlr.io.models import load_weights, read_checkpoint
-from tlr.types import DETECTOR_CLASSES, LightState
+from tlr.types import DETECTOR_CLASSES
 
 log = logging.getLogger(__name__)
-FORMAT = "tlr-classifier-1"
 PATCH_CONTEXT = 2.5
 PATCH_MAX = 64
 
@@ -74,16 +73,15 @@ def _patch(frame: np.ndarray, box: np.ndarray, border: int) -> tuple[np.ndarray,
 def collect_patches(samples, *, min_height: float, real: bool) -> Patches:
     images, boxes, labels, heights = [], [], [], []
     for s in samples:
-        keep = [j for j in range(len(s.boxes)) if LightState(int(s.states[j])).detector_class() >= 0
-                and max(s.boxes[j][2] - s.boxes[j][0], s.boxes[j][3] - s.boxes[j][1]) >= min_height]
+        keep, classes, sizes = labelled_lights(s, min_height)
         if not keep:
             continue
         frame = read_image(s.image)
         for j in keep:
             p, b = _patch(frame, s.boxes[j], cv2.BORDER_CONSTANT)
             images.append(p); boxes.append(b)
-            labels.append(LightState(int(s.states[j])).detector_class())
-            heights.append(float(max(s.boxes[j][2] - s.boxes[j][0], s.boxes[j][3] - s.boxes[j][1])))
+        labels += classes
+        heights += sizes
     return Patches(images, np.asarray(boxes, np.float32).reshape(-1, 4), np.asarray(labels, np.int64),
                    np.asarray(heights, np.float32), np.full(len(images), real))
 
@@ -136,12 +134,6 @@ def training_view(p: Patches, i: int, exp: ClassifierExperiment, rng: np.random.
     if rng.random() < d.flip:
         crop = crop[:, ::-1]
     return np.clip(crop, 0, 255)
-
-
-def to_tensor(crops_bgr: np.ndarray) -> torch.Tensor:
-    """(N, S, S, 3) BGR 0..255 -> (N, 3, S, S) RGB 0..1, as the runtime feeds the ONNX model."""
-    x = np.ascontiguousarray(np.asarray(crops_bgr, np.float32)[..., ::-1].transpose(0, 3, 1, 2)) * (1 / 255.0)
-    return torch.from_numpy(x)
 
 
 def sampling_weights(p: Patches, real_share: float) -> np.ndarray:
@@ -204,7 +196,7 @@ def train(exp: ClassifierExperiment, *, max_steps: int | None = None) -> Path:
             for g in opt.param_groups:
                 g["lr"] = lr
             idx = rng.choice(len(patches), t.batch_size, p=weights)
-            x = to_tensor(np.stack([training_view(patches, int(i), exp, rng) for i in idx]))
+            x = torch.from_numpy(network_input(np.stack([training_view(patches, int(i), exp, rng) for i in idx])))
             y = torch.from_numpy(patches.labels[idx])
             model.train()
             loss = F.cross_entropy(model(x.contiguous(memory_format=torch.channels_last)), y, label_smoothing=0.05)
@@ -272,7 +264,7 @@ def write_card(model_path: str | Path, exp: ClassifierExperiment, config_path: s
     """``<model>.md`` beside the model: command, data, and the measured val accuracy."""
     model_path = Path(model_path)
     results = {name: evaluate(StateClassifier(model_path), samples) for name, samples in _val_sets(exp)}
-    ck = torch.load(Path(exp.train.out) / "classifier.pt", map_location="cpu", weights_only=False)
+    ck, _ = read_checkpoint(Path(exp.train.out) / "classifier.pt", ClassifierExperiment, "a tlr classifier")
     lines = [f"# State classifier `{model_path.name}`", "",
              f"Command: `tlr train-classifier --config {config_path} --export {model_path}`", "",
              f"A {sum(p.numel() for p in StateNet(exp.width).parameters()):,}-parameter CNN on "
