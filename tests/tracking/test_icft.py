@@ -37,6 +37,22 @@ def test_follows_a_moving_light(fast):
     assert np.mean(ious) > 0.6 and ious[-1] > 0.5
 
 
+@pytest.mark.parametrize("channels", [("hsv", "lbp"), ("hsv",), ("lbp",)])
+def test_compiled_step_is_the_numpy_step(channels):
+    """Same draws, same arithmetic: the compiled filter follows the numpy reference (to the last
+    bits of a sum's rounding), through a correction and across the frame's border."""
+    frames, boxes = moving_light(12, step=(-9.0, 0.5))   # leaves the frame on the left
+    cfgs = [ICFTConfig(channels=channels, fast=fast, n_particles=45) for fast in (True, False)]
+    a, b = (ICFT(frames[0], boxes[0], config=c, rng=np.random.default_rng(4)) for c in cfgs)
+    for t, fr in enumerate(frames[1:], 1):
+        (ba, ca), (bb, cb) = a.update(fr), b.update(fr)
+        assert np.allclose(ba, bb, rtol=0, atol=1e-4) and ca == pytest.approx(cb, abs=1e-9) and a.lost == b.lost
+        assert np.allclose(a.s1, b.s1, rtol=1e-9, atol=1e-9) and np.allclose(a.s2, b.s2, rtol=1e-9, atol=1e-9)
+        if t == 4:
+            for f in (a, b):
+                f.correct(fr, boxes[t] + 1)
+
+
 def test_deterministic_for_a_seed():
     frames, boxes = moving_light(10)
     a = ICFT(frames[0], boxes[0], rng=np.random.default_rng(5))

@@ -1,7 +1,8 @@
 """Integrated channel features of many windows at once.
 
-Each particle's window is resampled to one fixed patch (``patch_w x patch_h`` px) with a single
-``cv2.remap`` call, so every histogram below is a vectorised operation over particles:
+Each particle's window is resampled to one fixed patch (``patch_w x patch_h`` px): the nearest
+pixel for colour, bilinear grey levels for texture, so every histogram below is a vectorised
+operation over particles:
 
 * HSV: hue histogram (``hue_bins``) and saturation histogram (``sat_bins``) of the patch;
 * LBP: the 8-neighbour local binary pattern code of every inner pixel, mapped to the 59
@@ -63,18 +64,49 @@ def patch_shape(cfg: FeatureConfig, box_w: float, box_h: float) -> tuple[int, in
     return (cfg.patch_h, cfg.patch_w) if box_w > box_h else (cfg.patch_w, cfg.patch_h)
 
 
-def sample_patches(image: np.ndarray, boxes: np.ndarray, pw: int, ph: int, interpolation=cv2.INTER_LINEAR) -> np.ndarray:
-    """Resample every box (N, 4 xyxy, image pixels) to a (ph, pw) patch -> (N, ph, pw[, C]).
+def _maps(boxes: np.ndarray, pw: int, ph: int) -> tuple[np.ndarray, np.ndarray]:
+    """Sample coordinates of every box's patch: x (N, pw) and y (N, ph), float32, pixel centres
+    at integers. The compiled kernels compute exactly these (same float32 operations)."""
+    u = (np.arange(pw, dtype=np.float32) + np.float32(0.5)) / np.float32(pw)
+    v = (np.arange(ph, dtype=np.float32) + np.float32(0.5)) / np.float32(ph)
+    b = boxes.astype(np.float32)
+    mx = (b[:, 0:1] + (b[:, 2:3] - b[:, 0:1]) * u[None, :]) - np.float32(0.5)
+    my = (b[:, 1:2] + (b[:, 3:4] - b[:, 1:2]) * v[None, :]) - np.float32(0.5)
+    return mx, my
 
-    Windows reaching past the border read replicated border pixels."""
-    n = len(boxes)
-    u = (np.arange(pw, dtype=np.float32) + 0.5) / pw
-    v = (np.arange(ph, dtype=np.float32) + 0.5) / ph
-    x1, y1, x2, y2 = (boxes[:, i].astype(np.float32)[:, None] for i in range(4))
-    mx = np.broadcast_to((x1 + (x2 - x1) * u[None, :])[:, None, :], (n, ph, pw)).reshape(n * ph, pw) - 0.5
-    my = np.broadcast_to((y1 + (y2 - y1) * v[None, :])[:, :, None], (n, ph, pw)).reshape(n * ph, pw) - 0.5
-    out = cv2.remap(image, np.ascontiguousarray(mx), np.ascontiguousarray(my), interpolation, borderMode=cv2.BORDER_REPLICATE)
-    return out.reshape((n, ph, pw) + image.shape[2:])
+
+def sample_nearest(image: np.ndarray, boxes: np.ndarray, pw: int, ph: int) -> np.ndarray:
+    """Resample every box (N, 4 xyxy) to a (ph, pw) patch by the nearest pixel (rounded half to
+    even) -> (N, ph, pw[, C]). Windows reaching past the border read the border pixels."""
+    mx, my = _maps(boxes, pw, ph)
+    H, W = image.shape[:2]
+    xi = np.clip(np.rint(mx).astype(np.int64), 0, W - 1)
+    yi = np.clip(np.rint(my).astype(np.int64), 0, H - 1)
+    return image[yi[:, :, None], xi[:, None, :]]
+
+
+def sample_bilinear(grey: np.ndarray, boxes: np.ndarray, pw: int, ph: int) -> np.ndarray:
+    """Resample every box of a float32 (H, W) image to a (ph, pw) patch by bilinear interpolation
+    in float32, rounded to whole grey levels -> (N, ph, pw) float32. Border pixels replicate."""
+    mx, my = _maps(boxes, pw, ph)
+    H, W = grey.shape
+    x0, y0 = np.floor(mx), np.floor(my)
+    ax, ay = (mx - x0)[:, None, :], (my - y0)[:, :, None]
+    x0, y0 = x0.astype(np.int64), y0.astype(np.int64)
+    xa, xb = np.clip(x0, 0, W - 1)[:, None, :], np.clip(x0 + 1, 0, W - 1)[:, None, :]
+    ya, yb = np.clip(y0, 0, H - 1)[:, :, None], np.clip(y0 + 1, 0, H - 1)[:, :, None]
+    one = np.float32(1.0)
+    top = grey[ya, xa] * (one - ax) + grey[ya, xb] * ax
+    bottom = grey[yb, xa] * (one - ax) + grey[yb, xb] * ax
+    return np.rint(top * (one - ay) + bottom * ay)
+
+
+def grey_levels(bgr: np.ndarray) -> np.ndarray:
+    """BGR uint8 -> grey float32 (whole levels): ITU-R 601 weights in 15-bit fixed point, which is
+    OpenCV 5's ``COLOR_BGR2GRAY`` bit for bit (written out so that the features do not change
+    with the OpenCV version)."""
+    b, g, r = (bgr[..., i].astype(np.int64) for i in range(3))
+    return ((b * 3735 + g * 19235 + r * 9798 + 16384) >> 15).astype(np.float32)
 
 
 def _normalise(h: np.ndarray) -> np.ndarray:
@@ -171,22 +203,28 @@ def _roi(frame: np.ndarray, boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def compute_features(frame: np.ndarray, boxes: np.ndarray, channels: tuple[str, ...], cfg: FeatureConfig,
                      patch: tuple[int, int], fast: bool = False) -> ChannelFeatures:
     """Features of every box (N, 4 xyxy) in a BGR uint8 frame. Colour conversion is done on the
-    region the boxes cover only. ``fast`` uses the compiled kernels of ``features_fast`` for the
-    hue/saturation and LBP histograms (same results)."""
-    roi, local = _roi(frame, boxes)
+    region the boxes cover only. ``fast`` computes the hue/saturation and LBP histograms with the
+    compiled kernel of ``features_fast`` (same results)."""
     pw, ph = patch
-    if fast:
-        from tlr.tracking.features_fast import hsv_histograms_fast as hsv_hist, lbp_histograms_fast as lbp_hist
-    else:
-        hsv_hist, lbp_hist = hsv_histograms, lbp_histograms
     out = ChannelFeatures()
-    if "hsv" in channels:
-        hsv = cv2.cvtColor(roi, cv2.COLOR_BGR2HSV)
-        out.hue, out.sat = hsv_hist(sample_patches(hsv, local, pw, ph, cv2.INTER_NEAREST), cfg)
-    if "lbp" in channels or "hog" in channels:
-        grey = sample_patches(cv2.cvtColor(roi, cv2.COLOR_BGR2GRAY), local, pw, ph)
+    if fast and ("hsv" in channels or "lbp" in channels):
+        from tlr.tracking.features_fast import channel_histograms
+        hue, sat, lbp = channel_histograms(frame, boxes, pw, ph, cfg, "hsv" in channels, "lbp" in channels)
+        if "hsv" in channels:
+            out.hue, out.sat = hue, sat
         if "lbp" in channels:
-            out.lbp = lbp_hist(grey, cfg)
+            out.lbp = lbp
+        if "hog" not in channels:
+            return out
+        channels = ("hog",)
+    roi, local = _roi(frame, boxes)
+    if "hsv" in channels:
+        hsv = cv2.cvtColor(roi, cv2.COLOR_BGR2HSV)   # OpenCV's 8-bit HSV (H in 0..179)
+        out.hue, out.sat = hsv_histograms(sample_nearest(hsv, local, pw, ph), cfg)
+    if "lbp" in channels or "hog" in channels:
+        grey = sample_bilinear(grey_levels(roi), local, pw, ph)
+        if "lbp" in channels:
+            out.lbp = lbp_histograms(grey, cfg)
         if "hog" in channels:
             out.hog = hog_histograms(grey, cfg)  # numpy: a numba version measured slower
     return out

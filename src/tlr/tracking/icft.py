@@ -45,7 +45,7 @@ class ICFTConfig:
     sigma_scale: float = 0.05          # scale weight width on log(a / a_prev) (ours; 0 disables)
     min_box_px: float = 3.0            # a smaller initial box is refused
     template_rate: float = 0.5         # blend of the template towards a correcting detection's features
-    fast: bool = True                  # compiled (numba) histogram kernels; False: the numpy reference
+    fast: bool = True                  # compiled (numba) filter step and histograms; False: the numpy reference
     features: FeatureConfig = field(default_factory=FeatureConfig)
 
     def validate(self) -> None:
@@ -92,6 +92,13 @@ class ICFT:
         frame = _as_bgr(frame)
         self.cfg, self.rng = config, rng
         self.channels = parse_channels("+".join(config.channels))
+        # one compiled call a step (numba) where the channels allow it; else the numpy steps below
+        self._compiled = config.fast and "hog" not in self.channels
+        self._q_sqrt = None   # the template's histograms' square roots, for the compiled step
+        c = config
+        self._params = np.array([c.a1, c.a2, c.b, c.motion_sigma_pos, c.motion_sigma_scale, c.resample_sigma_pos,
+                                 c.resample_sigma_scale, c.sigma_colour, c.sigma_texture, c.sigma_distance,
+                                 c.sigma_scale], np.float64)
         self.frame_shape = frame.shape
         box = check_box(box, frame.shape, config.min_box_px)
         cx, cy, w, h = xyxy_to_cxcywh(box[None])[0]
@@ -147,6 +154,8 @@ class ICFT:
         if frame.shape != self.frame_shape:
             raise TlrError(f"frame size changed from {self.frame_shape[1]}x{self.frame_shape[0]} "
                            f"to {frame.shape[1]}x{frame.shape[0]}")
+        if self._compiled:
+            return self._update_compiled(frame)
         c = self.cfg
         size = float(self.estimate[pf.H] * self.estimate[pf.A])
         # 1. propagate: s_t = A1 s_{t-1} + A2 s_{t-2} + B N(0, Sigma)
@@ -174,6 +183,24 @@ class ICFT:
         self.s1[:, pf.A] = np.maximum(self.s1[:, pf.A], 0.2)
         return self.box, self.confidence
 
+    def _update_compiled(self, frame: np.ndarray) -> tuple[np.ndarray, float]:
+        """``update`` in one compiled call (``features_fast.icft_step_kernel``), with the same random
+        draws in the same order."""
+        from tlr.tracking import features_fast as ff
+        f, q = self.cfg.features, self.template
+        z_motion = self.rng.standard_normal(self.s1.shape)
+        u = self.rng.random()
+        z_resample = self.rng.standard_normal(self.s1.shape)
+        if self._q_sqrt is None:
+            empty = np.zeros(0)
+            self._q_sqrt = tuple(empty if a is None else np.sqrt(a) for a in (q.hue, q.sat, q.lbp))
+        self.s1, self.s2, self.estimate, conf, ok = ff.icft_step_kernel(
+            frame, self.s1, self.s2, self.estimate, z_motion, u, z_resample, *self._q_sqrt, self._params,
+            self.patch[0], self.patch[1], f.hue_bins, f.sat_bins, f.cells_x, f.cells_y, ff._LUT, ff._SDIV, ff._HDIV,
+            "hsv" in self.channels, "lbp" in self.channels)
+        self.confidence, self.lost = float(conf), not ok
+        return self.box, self.confidence
+
     def correct(self, frame: np.ndarray, box: np.ndarray, at: np.ndarray | None = None, *,
                 update_template: bool = True) -> None:
         """Re-centre on a detection: particles around ``box`` keeping the current velocity, and the
@@ -195,6 +222,7 @@ class ICFT:
                 old, fresh = getattr(self.template, name), getattr(new, name)
                 if old is not None:
                     setattr(self.template, name, (1 - r) * old + r * fresh)
+            self._q_sqrt = None
         self._init_particles(np.array([cx, cy, w, h]), velocity)
         self.estimate = np.array([cx, cy, h, w, 1.0])
         self.lost = False
