@@ -145,7 +145,9 @@ class ICFT:
     @property
     def box(self) -> np.ndarray:
         """The current estimate as xyxy (4,) float32."""
-        return pf.particle_boxes(self.estimate[None])[0]
+        x, y, h, w, a = self.estimate.tolist()   # pf.particle_boxes of one state, without its array overhead
+        hw, hh = w * a / 2, h * a / 2
+        return np.array([x - hw, y - hh, x + hw, y + hh], np.float32)
 
     # -- the filter ----------------------------------------------------------------------
     def update(self, frame: np.ndarray) -> tuple[np.ndarray, float]:
