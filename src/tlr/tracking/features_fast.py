@@ -273,3 +273,11 @@ def icft_step_kernel(frame, s1, s2, estimate, z_motion, u_resample, z_resample, 
             new_s1[i, k] = s[j, k] + z_resample[i, k] * noise[k]
         new_s1[i, _A] = max(new_s1[i, _A], 0.2)
     return new_s1, new_s2, est, conf, ok
+
+
+def icft_step(frame: np.ndarray, s1: np.ndarray, s2: np.ndarray, estimate: np.ndarray, z_motion: np.ndarray, u: float,
+              z_resample: np.ndarray, q_sqrt: tuple[np.ndarray, np.ndarray, np.ndarray], params: np.ndarray,
+              patch: tuple[int, int], cfg: FeatureConfig, hsv: bool, lbp: bool):
+    """``icft_step_kernel`` with the feature configuration's tables: (s1, s2, estimate, confidence, ok)."""
+    return icft_step_kernel(frame, s1, s2, estimate, z_motion, u, z_resample, *q_sqrt, params, patch[0], patch[1],
+                            cfg.hue_bins, cfg.sat_bins, cfg.cells_x, cfg.cells_y, _LUT, _SDIV, _HDIV, hsv, lbp)

@@ -188,18 +188,17 @@ class ICFT:
     def _update_compiled(self, frame: np.ndarray) -> tuple[np.ndarray, float]:
         """``update`` in one compiled call (``features_fast.icft_step_kernel``), with the same random
         draws in the same order."""
-        from tlr.tracking import features_fast as ff
-        f, q = self.cfg.features, self.template
+        from tlr.tracking.features_fast import icft_step
+        q = self.template
         z_motion = self.rng.standard_normal(self.s1.shape)
         u = self.rng.random()
         z_resample = self.rng.standard_normal(self.s1.shape)
         if self._q_sqrt is None:
             empty = np.zeros(0)
             self._q_sqrt = tuple(empty if a is None else np.sqrt(a) for a in (q.hue, q.sat, q.lbp))
-        self.s1, self.s2, self.estimate, conf, ok = ff.icft_step_kernel(
-            frame, self.s1, self.s2, self.estimate, z_motion, u, z_resample, *self._q_sqrt, self._params,
-            self.patch[0], self.patch[1], f.hue_bins, f.sat_bins, f.cells_x, f.cells_y, ff._LUT, ff._SDIV, ff._HDIV,
-            "hsv" in self.channels, "lbp" in self.channels)
+        self.s1, self.s2, self.estimate, conf, ok = icft_step(
+            frame, self.s1, self.s2, self.estimate, z_motion, u, z_resample, self._q_sqrt, self._params, self.patch,
+            self.cfg.features, "hsv" in self.channels, "lbp" in self.channels)
         self.confidence, self.lost = float(conf), not ok
         return self.box, self.confidence
 
