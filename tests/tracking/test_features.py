@@ -58,8 +58,8 @@ def test_fast_kernels_match_reference_on_upsampled_tiny_lights():
 
 
 def test_sampling_agrees_with_opencv():
-    """The written-out grey levels and samplers are OpenCV's (to a grey level: OpenCV 4 rounds
-    its fixed-point arithmetic differently from OpenCV 5)."""
+    """The written-out grey levels and samplers are OpenCV's (OpenCV 5 bit for bit; to a grey
+    level, so that an OpenCV whose fixed-point arithmetic rounds otherwise still passes)."""
     rng = np.random.default_rng(3)
     img = rng.integers(0, 256, (40, 50, 3), dtype=np.uint8)
     assert np.abs(grey_levels(img) - cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)).max() <= 1

@@ -40,7 +40,7 @@ def test_follows_a_moving_light(fast):
 @pytest.mark.parametrize("channels", [("hsv", "lbp"), ("hsv",), ("lbp",)])
 def test_compiled_step_is_the_numpy_step(channels):
     """Same draws, same arithmetic: the compiled filter follows the numpy reference (to the last
-    bits of a sum's rounding), through a correction and across the frame's border."""
+    bits of a sum's rounding), through a correction and up to the frame's edge."""
     frames, boxes = moving_light(12, step=(-9.0, 0.5))   # leaves the frame on the left
     cfgs = [ICFTConfig(channels=channels, fast=fast, n_particles=45) for fast in (True, False)]
     a, b = (ICFT(frames[0], boxes[0], config=c, rng=np.random.default_rng(4)) for c in cfgs)

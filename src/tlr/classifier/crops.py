@@ -14,13 +14,18 @@ import numpy as np
 PAD_VALUE = 114
 
 
-def crop_square(frame: np.ndarray, box, size: int, context: float) -> np.ndarray:
-    """``size`` x ``size`` BGR uint8 crop around ``box`` (xyxy, frame pixels). The square is
-    snapped to whole frame pixels (half a pixel at most; training jitters boxes by more)."""
+def square_around(box, context: float, min_side: int) -> tuple[int, int, int]:
+    """(x0, y0, n): the whole-pixel square of side ``context`` times ``box``'s longer side (at least
+    ``min_side``) centred on it, snapped to the frame's pixel grid (half a pixel at most)."""
     x1, y1, x2, y2 = (float(v) for v in box)
-    n = max(2, int(round(context * max(x2 - x1, y2 - y1))))
-    x0 = int(round((x1 + x2) / 2 - n / 2))
-    y0 = int(round((y1 + y2) / 2 - n / 2))
+    n = max(min_side, int(round(context * max(x2 - x1, y2 - y1))))
+    return int(round((x1 + x2) / 2 - n / 2)), int(round((y1 + y2) / 2 - n / 2)), n
+
+
+def crop_square(frame: np.ndarray, box, size: int, context: float) -> np.ndarray:
+    """``size`` x ``size`` BGR uint8 crop around ``box`` (xyxy, frame pixels), on the square of
+    ``square_around`` (training jitters boxes by more than its snapping)."""
+    x0, y0, n = square_around(box, context, 2)
     H, W = frame.shape[:2]
     sx0, sy0, sx1, sy1 = max(0, x0), max(0, y0), min(W, x0 + n), min(H, y0 + n)
     if sx0 == x0 and sy0 == y0 and sx1 == x0 + n and sy1 == y0 + n:

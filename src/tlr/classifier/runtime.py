@@ -1,7 +1,6 @@
 """``StateClassifier(model)(frame, boxes) -> (N, 4)`` class probabilities (red, yellow, green,
 off) of each box's crop, on one thread, no torch: OpenVINO where it is installed (bf16 where the
-CPU has it, a dynamic batch: 0.08 ms for one crop, 0.45 ms for 16 here), else ONNX Runtime
-(fp32: 1.5 ms for 16)."""
+CPU has it, a dynamic batch), else ONNX Runtime (fp32). Timings: the README's classifier section."""
 
 from __future__ import annotations
 

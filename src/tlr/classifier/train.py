@@ -24,7 +24,7 @@ import torch.nn.functional as F
 
 from tlr import __version__
 from tlr.classifier.config import ClassifierExperiment
-from tlr.classifier.crops import PAD_VALUE, crop_square, network_input
+from tlr.classifier.crops import PAD_VALUE, crop_square, network_input, square_around
 from tlr.classifier.evaluate import HEIGHT_BINS, crop_folder, evaluate, labelled_lights
 from tlr.classifier.model import StateNet
 from tlr.classifier.runtime import FORMAT, StateClassifier
@@ -57,8 +57,7 @@ class Patches:
 
 def _patch(frame: np.ndarray, box: np.ndarray, border: int) -> tuple[np.ndarray, np.ndarray]:
     x1, y1, x2, y2 = (float(v) for v in box)
-    n = max(4, int(round(PATCH_CONTEXT * max(x2 - x1, y2 - y1))))
-    x0, y0 = int(round((x1 + x2) / 2 - n / 2)), int(round((y1 + y2) / 2 - n / 2))
+    x0, y0, n = square_around(box, PATCH_CONTEXT, 4)
     H, W = frame.shape[:2]
     pad = max(0, -x0, -y0, x0 + n - W, y0 + n - H)
     src = cv2.copyMakeBorder(frame, pad, pad, pad, pad, border, value=(PAD_VALUE,) * 3) if pad else frame

@@ -21,11 +21,6 @@ DEFAULT_MODEL = Path(__file__).resolve().parent.parent / "models" / "detector.on
 BACKENDS = ("auto", "openvino", "openvino-fp32", "onnxruntime")
 
 
-def _read_onnx_metadata(path: Path) -> tuple[dict, object]:
-    """Metadata from the ONNX file through ONNX Runtime (no onnx package needed at run time)."""
-    return read_tlr_onnx(path, FORMAT, "a tlr detector", "tlr export")
-
-
 class DetectorRuntime:
     """``DetectorRuntime(model_path)(frame_bgr) -> Detections`` in frame pixels.
 
@@ -46,7 +41,7 @@ class DetectorRuntime:
             raise TlrError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
         if threads < 1:
             raise TlrError(f"threads must be >= 1, got {threads}")
-        meta, ort_sess = _read_onnx_metadata(path)
+        meta, ort_sess = read_tlr_onnx(path, FORMAT, "a tlr detector", "tlr export")
         self.path, self.meta = path, meta
         dims = ort_sess.get_inputs()[0].shape
         # windows around tracked lights need a model exported with dynamic axes (tlr export does)

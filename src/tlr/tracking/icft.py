@@ -20,6 +20,7 @@ from tlr.errors import TlrError
 from tlr.tracking import particle_filter as pf
 from tlr.tracking.features import (ChannelFeatures, FeatureConfig, bhattacharyya, compute_features, parse_channels,
                                    patch_shape)
+from tlr.tracking.features_fast import icft_step
 
 
 @dataclass(frozen=True)
@@ -188,7 +189,6 @@ class ICFT:
     def _update_compiled(self, frame: np.ndarray) -> tuple[np.ndarray, float]:
         """``update`` in one compiled call (``features_fast.icft_step_kernel``), with the same random
         draws in the same order."""
-        from tlr.tracking.features_fast import icft_step
         q = self.template
         z_motion = self.rng.standard_normal(self.s1.shape)
         u = self.rng.random()
