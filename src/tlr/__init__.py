@@ -2,14 +2,42 @@
 
 The whole loop, as a library::
 
-    import cv2
-    from tlr.types import Detections, LightState
-    from tlr.datasets import read_dataset
+    import tlr
 
-    samples = read_dataset("labels.csv")          # any supported format
-    frame = cv2.imread(str(samples[0].image))     # BGR uint8 (H, W, 3)
+    rec = tlr.Recognizer()                      # shipped models, default config
+    for result in rec.run("drive.mp4"):         # a video, a folder of frames, a camera index, a URL
+        for light in result.lights:             # id, box, state, flashing, confidence, age
+            print(result.index, light.id, light.state.label, light.confidence)
 
-Importing this package imports nothing heavy: no torch, no inference runtime.
+    result = rec.step(frame_bgr, t)             # or one frame at a time from your own loop
+
+Also here: ``Detections`` (the parallel-array type every stage passes), ``LightState``,
+``DetectorRuntime`` (the detector alone) and ``read_dataset`` (labels of any supported format).
+Importing this package imports nothing heavy: the names above load on first use. It does one
+thing besides: it opts out of OpenVINO's telemetry (``OPENVINO_TELEMETRY_OPTOUT=1`` unless the
+caller set it), so no run sends anything anywhere or writes a client id into ``~/intel``.
 """
 
-__version__ = "0.1.0"
+import os as _os
+
+_os.environ.setdefault("OPENVINO_TELEMETRY_OPTOUT", "1")
+__version__ = "0.2.0"
+
+_EXPORTS = {
+    "Recognizer": "tlr.api", "Result": "tlr.api", "Light": "tlr.api",
+    "Detections": "tlr.types", "LightState": "tlr.types",
+    "DetectorRuntime": "tlr.detector.runtime",
+    "read_dataset": "tlr.datasets", "TlrError": "tlr.errors",
+}
+__all__ = ["__version__", *_EXPORTS]
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        import importlib
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'tlr' has no attribute {name!r}")
+
+
+def __dir__():
+    return __all__

@@ -62,6 +62,21 @@ class DataConfig:
     contrast: float = 0.25
     blur: float = 0.2                  # probability of a small Gaussian blur
     noise: float = 4.0                 # std of additive Gaussian noise (0-255 scale), max
+    # -- generalisation (all off by default, so earlier configs train as they did; see docs/detector.md)
+    light_heights: tuple[float, float] | None = None   # light-centred crops: the light's height in
+                                       # network pixels log-uniform in this range (else scale_jitter)
+    max_upscale: float = 2.5           # ... but never more than this many network pixels per image pixel
+    background_scale: tuple[float, float] | None = None  # other crops: scale relative to the run-time
+                                       # one, log-uniform (else scale_jitter): skies, wires, trees at every scale
+    aspect_jitter: float = 0.0         # x/y stretch log-uniform within 1/(1+a)..(1+a) (stretched, wide-angle images)
+    white_balance: float = 0.0         # colour temperature: B and R gains exp(+-t), t uniform within this
+    gamma: float = 0.0                 # gamma log-uniform within 1/(1+g)..(1+g)
+    saturation: float = 0.0            # saturation scaled within 1-s..1+s (mixing with grey: the hue stays)
+    haze: float = 0.0                  # probability of a veil of bright air (up to 35 %)
+    vignette: float = 0.0              # probability of darkened corners
+    jpeg: float = 0.0                  # probability of JPEG re-compression at quality 25-90
+    paste_lights: float = 0.0          # probability of pasting 1-3 real labelled lights from other images
+    paste_heights: tuple[float, float] = (8.0, 160.0)  # their height in network pixels, log-uniform
 
 
 @dataclass(frozen=True)

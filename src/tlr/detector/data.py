@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 import torch
 
+from tlr.boxes import iou_matrix
 from tlr.datasets.sample import Sample
 from tlr.detector.config import DataConfig, ModelConfig
 from tlr.io.files import read_image
@@ -52,25 +53,57 @@ class CropDataset(torch.utils.data.Dataset):
         return self.make_crop(self.samples[i], self._image(i), rng)
 
     def make_crop(self, s: Sample, img: np.ndarray, rng: np.random.Generator):
+        """One training item: (image (3, h, w) float RGB in [0, 1], target (n, 5) [class, xyxy])."""
+        crop, boxes, cls = self._geometry(s, img, rng)
+        if self.data.paste_lights and rng.random() < self.data.paste_lights:
+            boxes, cls = self._paste(crop, boxes, cls, rng)
+        f, boxes = self._photometric(crop, boxes, rng)
+        rgb = np.clip(f, 0, 255)[..., ::-1] * (1 / 255.0)
+        image = torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1), dtype=np.float32))
+        target = torch.from_numpy(np.concatenate([cls[:, None].astype(np.float32), boxes], 1).reshape(-1, 5))
+        return image, target
+
+    def _geometry(self, s: Sample, img: np.ndarray, rng: np.random.Generator):
+        """A crop window at a random scale (and x/y stretch), its boxes and classes (-1: don't care)."""
         d = self.data
         cw, ch = d.crop_width, d.crop_height
-        lo, hi = d.scale_jitter
-        scale = base_scale(s.width, s.height, self.model) * math.exp(rng.uniform(math.log(lo), math.log(hi)))
-        scale *= img.shape[1] / s.width  # labels and image agree on size; guard against mismatched files
-        # crop window in scaled coordinates
-        if len(s.boxes) and rng.random() < d.light_centred_crops:
-            b = s.boxes[int(rng.integers(len(s.boxes)))] * scale
-            cx = (b[0] + b[2]) / 2 + rng.uniform(-0.4, 0.4) * cw
-            cy = (b[1] + b[3]) / 2 + rng.uniform(-0.4, 0.4) * ch
+        base = base_scale(s.width, s.height, self.model) * img.shape[1] / s.width  # labels and image agree on size
+        log_uniform = lambda lo, hi: math.exp(rng.uniform(math.log(lo), math.log(hi)))
+        centred = len(s.boxes) and rng.random() < d.light_centred_crops
+        if centred:
+            b = s.boxes[int(rng.integers(len(s.boxes)))]
+        if centred and d.light_heights:
+            # the light's height in network pixels, log-uniform over the sizes met at run time;
+            # never magnified past max_upscale network pixels per image pixel (it would only blur)
+            h = max(float(b[3] - b[1]), 1.0) * img.shape[1] / s.width
+            scale = min(log_uniform(*d.light_heights) / h, max(d.max_upscale, base))
+        elif not centred and d.background_scale:
+            scale = base * log_uniform(*d.background_scale)
         else:
-            cx = rng.uniform(0, s.width * scale)
-            cy = rng.uniform(0, s.height * scale)
+            scale = base * log_uniform(*d.scale_jitter)
+        r = log_uniform(1 / (1 + d.aspect_jitter), 1 + d.aspect_jitter) if d.aspect_jitter else 1.0
+        sx, sy = scale * math.sqrt(r), scale / math.sqrt(r)
+        if centred:
+            ox, oy = 0.4 * cw, 0.4 * ch
+            if d.light_heights:   # a light larger than the offset allows stays whole
+                ox = max(0.0, ox - (b[2] - b[0]) * sx / 2)
+                oy = max(0.0, oy - (b[3] - b[1]) * sy / 2)
+            cx = (b[0] + b[2]) / 2 * sx + rng.uniform(-ox, ox)
+            cy = (b[1] + b[3]) / 2 * sy + rng.uniform(-oy, oy)
+        else:
+            cx = rng.uniform(0, img.shape[1] * sx)
+            cy = rng.uniform(0, img.shape[0] * sy)
         x0, y0 = cx - cw / 2, cy - ch / 2
+        if d.background_scale:   # keep the window on the image where it fits (no crops of mostly padding)
+            W, H = img.shape[1] * sx, img.shape[0] * sy
+            x0 = min(max(x0, 0.0), W - cw) if W > cw else (W - cw) / 2
+            y0 = min(max(y0, 0.0), H - ch) if H > ch else (H - ch) / 2
         # affine: original -> crop
-        M = np.array([[scale, 0, -x0], [0, scale, -y0]], np.float32)
+        M = np.array([[sx, 0, -x0], [0, sy, -y0]], np.float32)
         interp = cv2.INTER_AREA if scale < 1 else cv2.INTER_LINEAR
         crop = cv2.warpAffine(img, M, (cw, ch), flags=interp, borderMode=cv2.BORDER_CONSTANT, borderValue=(114, 114, 114))
-        boxes = np.concatenate([s.boxes, s.dontcare]) * scale - np.array([x0, y0, x0, y0], np.float32)
+        boxes = np.concatenate([s.boxes, s.dontcare]) * np.array([sx, sy, sx, sy], np.float32) \
+            - np.array([x0, y0, x0, y0], np.float32)
         cls = np.array([LightState(int(t)).detector_class() for t in s.states] + [-1] * len(s.dontcare), np.int64)
         area = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
         clipped = boxes.copy()
@@ -79,9 +112,77 @@ class CropDataset(torch.utils.data.Dataset):
         carea = (clipped[:, 2] - clipped[:, 0]).clip(0) * (clipped[:, 3] - clipped[:, 1]).clip(0)
         inside = carea > 0
         cls = np.where(carea >= 0.5 * np.maximum(area, 1e-6), cls, -1)   # mostly cut off: don't-care
-        boxes, cls = clipped[inside], cls[inside]
-        # photometric: brightness/contrast, blur, noise
+        return crop, clipped[inside].astype(np.float32), cls[inside]
+
+    def _paste(self, crop: np.ndarray, boxes: np.ndarray, cls: np.ndarray, rng: np.random.Generator):
+        """Copy-paste: 1-3 real labelled lights (their box and a margin of their own background)
+        from random training images, at another scale and place, feathered in; skipped where
+        they would overlap a box already there."""
+        d = self.data
+        ch, cw = crop.shape[:2]
+        boxes, cls = list(boxes), list(cls)
+        for _ in range(int(rng.integers(1, 4))):
+            j = int(rng.integers(len(self.samples)))
+            src = self.samples[j]
+            if not len(src.boxes):
+                continue
+            k = int(rng.integers(len(src.boxes)))
+            x1, y1, x2, y2 = src.boxes[k]
+            if y2 - y1 < 10:        # too small to be scaled up sharply
+                continue
+            img = self._image(j)
+            f = img.shape[1] / src.width
+            mx, my = 0.25 * (x2 - x1), 0.15 * (y2 - y1)
+            X1, Y1 = int(max(0, (x1 - mx) * f)), int(max(0, (y1 - my) * f))
+            X2, Y2 = int(min(img.shape[1], (x2 + mx) * f)), int(min(img.shape[0], (y2 + my) * f))
+            if X2 - X1 < 4 or Y2 - Y1 < 4:
+                continue
+            h_net = math.exp(rng.uniform(*np.log(d.paste_heights)))
+            sc = min(h_net / ((y2 - y1) * f), d.max_upscale * 2)
+            pw, ph = max(2, int(round((X2 - X1) * sc))), max(2, int(round((Y2 - Y1) * sc)))
+            if pw >= cw or ph >= ch:
+                continue
+            px, py = int(rng.integers(0, cw - pw)), int(rng.integers(0, ch - ph))
+            nb = np.array([px + (x1 * f - X1) * sc, py + (y1 * f - Y1) * sc,
+                           px + (x2 * f - X1) * sc, py + (y2 * f - Y1) * sc], np.float32)
+            region = np.array([px, py, px + pw, py + ph], np.float32)
+            if boxes and (iou_matrix(region[None], np.array(boxes)) > 0).any():
+                continue
+            patch = cv2.resize(img[Y1:Y2, X1:X2], (pw, ph), interpolation=cv2.INTER_AREA if sc < 1 else cv2.INTER_LINEAR)
+            alpha = np.zeros((ph, pw), np.float32)
+            e = max(1, min(pw, ph) // 8)
+            alpha[e:-e or None, e:-e or None] = 1
+            alpha = cv2.GaussianBlur(alpha, (0, 0), e / 2 + 0.3)[..., None]
+            # the pasted patch keeps a margin of its own background, feathered, so no hard outline
+            # marks where a light was pasted (a shortcut the network must not learn)
+            dst = crop[py:py + ph, px:px + pw].astype(np.float32)
+            crop[py:py + ph, px:px + pw] = (alpha * patch + (1 - alpha) * dst).astype(np.uint8)
+            boxes.append(nb)
+            cls.append(LightState(int(src.states[k])).detector_class())
+        return np.array(boxes, np.float32).reshape(-1, 4), np.array(cls, np.int64)
+
+    def _photometric(self, crop: np.ndarray, boxes: np.ndarray, rng: np.random.Generator):
+        """Camera and weather changes that keep the lamp's hue: colour temperature, gamma,
+        saturation, haze, vignetting, brightness/contrast, blur, noise, JPEG; then the flip."""
+        d = self.data
+        ch, cw = crop.shape[:2]
         f = crop.astype(np.float32)
+        if d.white_balance:   # warmer or cooler light: R and B move against each other
+            t = rng.uniform(-d.white_balance, d.white_balance)
+            f *= np.array([math.exp(-t), 1.0, math.exp(t)], np.float32)
+        if d.gamma:
+            g = math.exp(rng.uniform(-math.log(1 + d.gamma), math.log(1 + d.gamma)))
+            f = 255.0 * (np.clip(f, 0, 255) / 255.0) ** g
+        if d.saturation:
+            grey = f.mean(2, keepdims=True)
+            f = grey + (f - grey) * rng.uniform(1 - d.saturation, 1 + d.saturation)
+        if d.haze and rng.random() < d.haze:
+            a = rng.uniform(0.1, 0.35)
+            f = f * (1 - a) + a * rng.uniform(170, 240)
+        if d.vignette and rng.random() < d.vignette:
+            yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
+            r2 = ((xx - rng.uniform(0, cw)) / cw) ** 2 + ((yy - rng.uniform(0, ch)) / ch) ** 2
+            f *= (1 - rng.uniform(0.2, 0.5) * np.clip(r2, 0, 1))[..., None]
         alpha = 1 + rng.uniform(-d.contrast, d.contrast)
         beta = rng.uniform(-d.brightness, d.brightness) * 255
         f = (f - 128) * alpha + 128 + beta
@@ -89,14 +190,15 @@ class CropDataset(torch.utils.data.Dataset):
             f = cv2.GaussianBlur(f, (0, 0), rng.uniform(0.4, 1.0))
         if d.noise > 0:
             f += rng.standard_normal((ch, cw, 1), dtype=np.float32) * rng.uniform(0, d.noise)
+        if d.jpeg and rng.random() < d.jpeg:
+            ok, buf = cv2.imencode(".jpg", np.clip(f, 0, 255).astype(np.uint8),
+                                   [cv2.IMWRITE_JPEG_QUALITY, int(rng.integers(25, 91))])
+            f = cv2.imdecode(buf, cv2.IMREAD_COLOR).astype(np.float32)
         if rng.random() < d.flip:
             f = f[:, ::-1]
             boxes = boxes.copy()
             boxes[:, [0, 2]] = cw - boxes[:, [2, 0]]
-        rgb = np.clip(f, 0, 255)[..., ::-1] * (1 / 255.0)
-        image = torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1), dtype=np.float32))
-        target = torch.from_numpy(np.concatenate([cls[:, None].astype(np.float32), boxes], 1).reshape(-1, 5))
-        return image, target
+        return f, boxes
 
 
 def collate(batch):

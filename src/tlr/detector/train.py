@@ -139,7 +139,12 @@ def train(exp: DetectorExperiment, *, resume: bool = False, max_steps: int | Non
         path = Path(tc.init_from)
         if not path.is_file():
             raise TlrError(f"train.init_from: checkpoint not found: {path}")
-        ck = torch.load(path, map_location=device, weights_only=False)
+        if path.suffix == ".onnx":   # an exported model: folded batch norms re-inflated on training crops
+            from tlr.detector.from_onnx import detector_from_onnx
+            calib, _ = collate([dataset[i] for i in range(32)])
+            _, _, ck = detector_from_onnx(path, calib)
+        else:
+            ck = torch.load(path, map_location=device, weights_only=False)
         try:
             model.load_state_dict(ck["model"]); ema.load_state_dict(ck["model"])
         except (KeyError, RuntimeError) as e:

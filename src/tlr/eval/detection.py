@@ -12,6 +12,7 @@ from tlr.boxes import ioa_matrix, iou_matrix
 from tlr.types import DETECTOR_CLASSES, LightState
 
 HEIGHT_BUCKETS = (("<16", 0, 16), ("16-32", 16, 32), (">32", 32, 1e9))
+IOU_BUCKETS = (("<16", 0, 16), ("16-32", 16, 32), ("32-64", 32, 64), ("64-128", 64, 128), (">128", 128, 1e9))
 
 
 @dataclass
@@ -134,6 +135,7 @@ def evaluate_detector(predict, samples, *, score_threshold: float, iou_threshold
 
     counts = DetectionCounts()
     gts, preds = [], []
+    matched_iou: dict[str, list[float]] = {n: [] for n, _, _ in IOU_BUCKETS}
     elapsed = 0.0
     for n, s in enumerate(samples):
         image = read_image(s.image)
@@ -145,12 +147,17 @@ def evaluate_detector(predict, samples, *, score_threshold: float, iou_threshold
         op = dets[dets.score >= score_threshold]
         m = match_image(op.xyxy, op.score, s.boxes, s.dontcare, iou_threshold)
         counts.add(m, s.boxes, s.states, op.state)
+        if len(m.tp_pred):   # box definition: how well matched boxes fit, by the light's height
+            ious = iou_matrix(op.xyxy[m.tp_pred], s.boxes[m.tp_gt]).diagonal()
+            heights = s.boxes[m.tp_gt, 3] - s.boxes[m.tp_gt, 1]
+            for name, lo, hi in IOU_BUCKETS:
+                matched_iou[name] += ious[(heights >= lo) & (heights < hi)].tolist()
         if progress:
             progress(n + 1, len(samples))
     result = counts.summary()
     result.update(coco_ap(gts, preds))
     # precision / recall / F1 over thresholds, so the operating point is a visible choice
-    sweep = []
+    sweep, sweep_counts = [], []
     for th in np.round(np.arange(0.1, 0.95, 0.05), 2):
         tp = fp = fn = 0
         for (boxes, dc), (pb, ps) in zip(gts, preds):
@@ -159,7 +166,10 @@ def evaluate_detector(predict, samples, *, score_threshold: float, iou_threshold
             tp += len(m.tp_pred); fp += len(m.fp); fn += len(m.fn_gt)
         p_, r_ = tp / max(1, tp + fp), tp / max(1, tp + fn)
         sweep.append({"threshold": float(th), "precision": p_, "recall": r_, "f1": 2 * p_ * r_ / max(1e-12, p_ + r_)})
+        sweep_counts.append({"threshold": float(th), "tp": tp, "fp": fp, "fn": fn})
     result["threshold_sweep"] = sweep
+    result["threshold_sweep_counts"] = sweep_counts
+    result["matched_iou_by_height"] = {k: (float(np.median(v)) if v else None) for k, v in matched_iou.items()}
     result["images"] = len(samples)
     result["fps"] = len(samples) / max(elapsed, 1e-9)
     result["score_threshold"] = score_threshold

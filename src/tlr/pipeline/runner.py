@@ -31,6 +31,7 @@ from tlr.errors import TlrError
 from tlr.io.sources import FrameSource
 from tlr.pipeline.config import PipelineConfig
 from tlr.pipeline.recognizer import Recognizer, detector_only_output
+from tlr.tracking.icft import warm_up
 from tlr.types import Detections
 
 log = logging.getLogger(__name__)
@@ -202,6 +203,8 @@ class Pipeline:
         if cfg.roi.enabled and roi is None and not self.detector_only:
             log.info("detector cannot run windows around tracks (roi refinement off)")
         rec = Recognizer(cfg, roi_detector=roi, live=self.live, classifier=self.classifier)
+        if not self.detector_only:
+            warm_up(cfg.tracking)   # compiled kernels ready before any thread's timeout runs
         every = 1 if self.detector_only else cfg.detect_every
         pace = (source.fps if self.source_fps is None else self.source_fps) if self.live else 0.0
 

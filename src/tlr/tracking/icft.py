@@ -227,3 +227,13 @@ class ICFT:
         self._init_particles(np.array([cx, cy, w, h]), velocity)
         self.estimate = np.array([cx, cy, h, w, 1.0])
         self.lost = False
+
+
+def warm_up(config: ICFTConfig) -> None:
+    """Compile (or load from numba's cache) the filter's kernels now, on a tiny frame: a fresh
+    machine spends seconds compiling them, which must not happen inside a thread that has a
+    timeout (the pipeline calls this before its threads start)."""
+    frame = np.full((48, 48, 3), 90, np.uint8)
+    frame[12:36, 20:28] = (40, 40, 200)
+    ICFT(frame, np.array([18.0, 10.0, 30.0, 38.0]), config=config, rng=np.random.default_rng(0)).update(frame)
+
