@@ -7,7 +7,9 @@ import argparse
 import json
 import logging
 import os
+import signal
 import sys
+import threading
 from pathlib import Path
 
 # FFmpeg (inside OpenCV) prints its own decoder complaints straight to stderr; the CLI reports
@@ -23,6 +25,53 @@ def _size(text: str) -> tuple[int, int]:
         return int(w), int(h)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT like 1280x720, got {text!r}") from None
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
+
+
+def _number(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if v != v or v in (float("inf"), float("-inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
+def _non_negative(text: str) -> float:
+    v = _number(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {v:g}")
+    return v
+
+
+def _unit(text: str) -> float:
+    v = _number(text)
+    if not 0 <= v <= 1:
+        raise argparse.ArgumentTypeError(f"must be between 0 and 1, got {v:g}")
+    return v
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``tlr: error: ...``, exit 2), as every other error here;
+    sub-commands show their defaults in ``--help``."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str):
+        self.exit(2, f"tlr: error: {self.prog.removeprefix('tlr ')}: {message} (see {self.prog} --help)\n"
+                  if self.prog != "tlr" else f"tlr: error: {message} (see tlr --help)\n")
 
 
 class _Progress:
@@ -183,7 +232,7 @@ def _images_of(path: Path) -> list[Path]:
 
 def cmd_detect(args) -> int:
     from tlr.detector.runtime import DetectorRuntime
-    from tlr.io.files import read_image, write_image, write_text
+    from tlr.io.files import read_image, staged_folder, write_image, write_text
     from tlr.viz import draw_boxes
 
     images = _images_of(Path(args.input))
@@ -191,16 +240,17 @@ def cmd_detect(args) -> int:
     out = Path(args.out)
     records = []
     progress = _Progress("detecting")
-    for i, path in enumerate(images):
-        frame = read_image(path)
-        dets = det(frame)
-        labels = [f"{det.class_names[s]} {c:.2f}" for s, c in zip(dets.state, dets.score)]
-        write_image(out / (path.stem + ".jpg"), draw_boxes(frame, dets.xyxy, dets.state, labels=labels))
-        records.append({"image": str(path), "detections": [
-            {"box": [round(float(v), 1) for v in b], "score": round(float(c), 4), "state": det.class_names[s]}
-            for b, c, s in zip(dets.xyxy, dets.score, dets.state)]})
-        progress(i + 1, len(images))
-    write_text(out / "detections.json", json.dumps(records, indent=1))
+    with staged_folder(out) as tmp:   # all or nothing: a corrupt image leaves no drawn images behind
+        for i, path in enumerate(images):
+            frame = read_image(path)
+            dets = det(frame)
+            labels = [f"{det.class_names[s]} {c:.2f}" for s, c in zip(dets.state, dets.score)]
+            write_image(tmp / (path.stem + ".jpg"), draw_boxes(frame, dets.xyxy, dets.state, labels=labels))
+            records.append({"image": str(path), "detections": [
+                {"box": [round(float(v), 1) for v in b], "score": round(float(c), 4), "state": det.class_names[s]}
+                for b, c, s in zip(dets.xyxy, dets.score, dets.state)]})
+            progress(i + 1, len(images))
+        write_text(tmp / "detections.json", json.dumps(records, indent=1))
     n = sum(len(r["detections"]) for r in records)
     print(f"{n} lights in {len(images)} images ({det.backend}); drawn into {out}")
     return 0
@@ -290,7 +340,7 @@ def _pipeline_config(args):
     from tlr.config import load_config
     from tlr.pipeline.config import PipelineConfig
 
-    cfg = load_config(args.config, PipelineConfig) if getattr(args, "config", None) else PipelineConfig()
+    cfg = load_config(getattr(args, "config", None), PipelineConfig, getattr(args, "set", None) or ())
     d = cfg.detector
     if getattr(args, "model", None):
         d = dataclasses.replace(d, model=args.model)
@@ -326,6 +376,19 @@ def cmd_run(args) -> int:
                      source_fps=args.source_fps, progress=_Progress("frames"))
     _print_run(r)
     print("wrote " + ", ".join(r["files"]))
+    return 0
+
+
+def cmd_config(args) -> int:
+    from tlr.io.files import write_text
+    from tlr.pipeline.config import DEFAULT_CONFIG_FILE
+
+    text = DEFAULT_CONFIG_FILE.read_text(encoding="utf-8")
+    if args.out:
+        write_text(args.out, text)
+        print(f"wrote {args.out}")
+    else:
+        print(text, end="")
     return 0
 
 
@@ -404,8 +467,10 @@ def cmd_eval_pipeline(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     from tlr import __version__
     from tlr.datasets import READ_FORMATS, WRITE_FORMATS
+    from tlr.pipeline.config import BACKENDS
 
-    p = argparse.ArgumentParser(prog="tlr", description="Traffic-light recognition: detection, tracking, state.")
+    p = _Parser(prog="tlr", description="Traffic-light recognition: detection, tracking, state.",
+                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--version", action="version", version=f"tlr {__version__}")
     p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     sub = p.add_subparsers(dest="command", required=True)
@@ -479,14 +544,15 @@ def build_parser() -> argparse.ArgumentParser:
     q.set_defaults(func=cmd_average)
 
     def runtime_args(q):
-        q.add_argument("--model", help="ONNX model (default: the shipped one)")
-        q.add_argument("--backend", default="auto", choices=["auto", "openvino", "openvino-fp32", "onnxruntime"])
-        q.add_argument("--threads", type=int, default=2, help="inference threads")
+        q.add_argument("--model", metavar="ONNX", help="detector model (default: the shipped one)")
+        q.add_argument("--backend", default="auto", choices=BACKENDS,
+                       help="inference runtime (default auto: OpenVINO, bf16 where the CPU has it, else ONNX Runtime)")
+        q.add_argument("--threads", type=_positive_int, default=2, help="inference threads (default 2)")
 
     q = sub.add_parser("detect", help="detect lights in an image or a folder of images")
-    q.add_argument("input")
-    q.add_argument("--out", required=True)
-    q.add_argument("--score", type=float, help="score threshold (default: the model's operating point)")
+    q.add_argument("input", help="an image file or a folder of images")
+    q.add_argument("--out", required=True, help="output folder: detections.json and one drawn image per input")
+    q.add_argument("--score", type=_unit, help="score threshold (default: the model's operating point)")
     runtime_args(q)
     q.set_defaults(func=cmd_detect)
 
@@ -495,7 +561,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--labels", required=True, help="label file (any readable format); images resolve relative to it")
     q.add_argument("--more-labels", nargs="*", help="further label files scored together with --labels")
     q.add_argument("--split", help="only this split (e.g. val)")
-    q.add_argument("--score", type=float, help="operating threshold (default: the model's)")
+    q.add_argument("--score", type=_unit, help="operating threshold (default: the model's)")
     q.add_argument("--json", help="write the metrics here")
     runtime_args(q)
     q.set_defaults(func=cmd_eval_detection)
@@ -506,7 +572,7 @@ def build_parser() -> argparse.ArgumentParser:
     which.add_argument("--crops", help="folder of single-light crops in red/ yellow/ green/ [off/]")
     q.add_argument("--split", help="only this split (e.g. val)")
     q.add_argument("--model", help="classifier ONNX (default: the shipped one)")
-    q.add_argument("--backend", default="auto", choices=["auto", "openvino", "openvino-fp32", "onnxruntime"])
+    q.add_argument("--backend", default="auto", choices=BACKENDS, help="inference runtime (default auto)")
     q.add_argument("--threads", type=int, default=1)
     q.add_argument("--json", help="write the metrics here")
     q.add_argument("--errors", help="write the misread lights' crops as one image here (PNG or JPEG)")
@@ -527,14 +593,20 @@ def build_parser() -> argparse.ArgumentParser:
     q.set_defaults(func=cmd_eval_tracking)
 
     def pipeline_args(q):
-        q.add_argument("--config", help="pipeline YAML (see configs/pipeline.yaml)")
+        q.add_argument("--config", metavar="YAML", help="pipeline config (default: the built-in defaults; "
+                       "'tlr config --out FILE' writes them, every field commented)")
+        q.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override one config field, e.g. --set state.hold_s=2 (repeatable; after --config)")
         q.add_argument("--live", action="store_true", help="live mode: drop frames, always work on the newest")
-        q.add_argument("--source-fps", type=float, help="live mode: offer frames at this rate (default: the "
-                       "source's; 0: as fast as they decode)")
-        q.add_argument("--model", help="ONNX model (default: the shipped one)")
-        q.add_argument("--backend", choices=["auto", "openvino", "openvino-fp32", "onnxruntime"])
-        q.add_argument("--threads", type=int, help="detector inference threads (default 1)")
-        q.add_argument("--classifier", help="state classifier ONNX (default: the shipped one; 'none': without)")
+        q.add_argument("--source-fps", type=_non_negative, metavar="FPS", help="live mode: offer frames at this "
+                       "rate (default: the source's; 0: as fast as they decode)")
+        q.add_argument("--model", metavar="ONNX", help="detector model (default: the shipped one)")
+        q.add_argument("--backend", choices=BACKENDS,
+                       help="inference runtime (default auto: OpenVINO, bf16 where the CPU has it, else ONNX Runtime)")
+        q.add_argument("--threads", type=_positive_int, help="detector inference threads (default 1: the tracker "
+                       "keeps the other core)")
+        q.add_argument("--classifier", metavar="ONNX", help="state classifier model (default: the shipped one; "
+                       "'none': without)")
 
     q = sub.add_parser("run", help="recognise traffic lights in a video, folder of frames, camera or stream")
     q.add_argument("input", help="video file, folder of frames, camera index (0) or stream URL")
@@ -553,6 +625,10 @@ def build_parser() -> argparse.ArgumentParser:
     pipeline_args(q)
     q.set_defaults(func=cmd_eval_pipeline)
 
+    q = sub.add_parser("config", help="write the default pipeline config, every field commented")
+    q.add_argument("--out", help="file to write (default: print it)")
+    q.set_defaults(func=cmd_config)
+
     q = sub.add_parser("demo", help="the embedded default: a synthetic clip through the whole pipeline")
     q.add_argument("--out", default="tlr_demo", help="output folder (default ./tlr_demo)")
     q.add_argument("--frames", type=int, default=150)
@@ -561,9 +637,22 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _interrupted(*_):
+    """Ctrl-C before a command has started (imports, parsing): nothing to clean up yet."""
+    print("tlr: interrupted", file=sys.stderr, flush=True)
+    os._exit(130)
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    on_main_thread = threading.current_thread() is threading.main_thread()
+    if on_main_thread:
+        previous = signal.signal(signal.SIGINT, _interrupted)
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+    finally:   # from here Ctrl-C is a KeyboardInterrupt again, so the command's own clean-up runs
+        if on_main_thread:
+            signal.signal(signal.SIGINT, previous if previous is not None else signal.default_int_handler)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
         return args.func(args)
@@ -571,8 +660,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"tlr: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        # Ctrl-C: outputs were discarded on the way up (staged folders, Outputs.discard). Leave
+        # at once, without the interpreter's teardown: a native runtime (OpenVINO) still
+        # compiling on its own threads would abort it ("terminate called...", exit 134).
         print("tlr: interrupted", file=sys.stderr)
-        return 130
+        sys.stdout.flush()
+        sys.stderr.flush()
+        logging.shutdown()
+        os._exit(130)
     except OSError as e:
         print(f"tlr: error: {e.strerror or e}: {e.filename or ''}".rstrip(": "), file=sys.stderr)
         return 2

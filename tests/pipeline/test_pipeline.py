@@ -168,12 +168,13 @@ def test_a_cut_in_the_input_is_counted_in_the_summary(synth_clip, tmp_path):
 
 
 def test_the_documented_config_file_holds_the_defaults():
-    """configs/pipeline.yaml documents the defaults: loading it must give them, field for field."""
+    """The packaged pipeline.yaml documents the defaults: loading it must give them, field for field."""
     from pathlib import Path
 
     import yaml
 
     from tlr.config import from_dict
 
-    path = Path(__file__).resolve().parents[2] / "configs" / "pipeline.yaml"
-    assert from_dict(PipelineConfig, yaml.safe_load(path.read_text()), str(path)) == PipelineConfig()
+    from tlr.pipeline.config import DEFAULT_CONFIG_FILE
+
+    assert from_dict(PipelineConfig, yaml.safe_load(DEFAULT_CONFIG_FILE.read_text())) == PipelineConfig()

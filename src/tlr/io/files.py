@@ -37,6 +37,24 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
             tmp_path.unlink()
 
 
+@contextlib.contextmanager
+def staged_folder(folder: str | os.PathLike) -> Iterator[Path]:
+    """Yield a hidden temporary folder inside ``folder``; when the block succeeds its files move
+    into ``folder`` (each rename atomic), when it fails they are deleted: a failed command
+    leaves none of its outputs behind."""
+    import shutil
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".tlr-partial-", dir=folder))
+    try:
+        yield tmp
+        for p in sorted(tmp.iterdir()):
+            os.replace(p, folder / p.name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
 def write_text(path: str | os.PathLike, text: str) -> None:
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")

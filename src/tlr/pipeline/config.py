@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
+from tlr.config import require
+from tlr.errors import TlrError
 from tlr.pipeline.scene_cut import SceneCutConfig
 from tlr.recognition.buffer import BufferConfig
 from tlr.recognition.colour import ColourConfig
 from tlr.recognition.mser import MserConfig
 from tlr.recognition.state import StateConfig
 from tlr.tracking.icft import ICFTConfig
+
+BACKENDS = ("auto", "openvino", "openvino-fp32", "onnxruntime")
+#: every field with its default and a comment, shipped in the package (``tlr config`` writes a copy)
+DEFAULT_CONFIG_FILE = Path(__file__).resolve().parent.parent / "configs" / "pipeline.yaml"
 
 
 @dataclass(frozen=True)
@@ -18,6 +25,9 @@ class DetectorRunConfig:
     backend: str = "auto"
     threads: int = 1                  # inference threads (the tracker keeps the other core)
     score_threshold: float | None = None   # None = the model's operating point
+
+    def validate(self) -> None:
+        require(self, backend=BACKENDS, threads=">=1", score_threshold="0..1")
 
 
 @dataclass(frozen=True)
@@ -30,6 +40,9 @@ class ClassifierRunConfig:
     backend: str = "auto"             # auto (OpenVINO if installed) | openvino | openvino-fp32 | onnxruntime
     every: int = 1                    # each light's crop is read on every n-th frame (staggered by id); between,
                                       # its last reading stands
+
+    def validate(self) -> None:
+        require(self, backend=BACKENDS, every=">=1")
 
 
 @dataclass(frozen=True)
@@ -67,6 +80,14 @@ class RoiConfig:
                                       # windows, on the targets corrected longest ago first (0: none, the
                                       # previous behaviour; measured in the README)
 
+    def validate(self) -> None:
+        require(self, size=">=32", small_size=">=0", context=">=1", zoom=">=1", max_targets=">=0", max_shift=">0",
+                score_threshold="0..1", class_min_prob="0..1", confirm_candidates=("live", "always", "never"),
+                max_windows_behind=">=0")
+        for name in ("size", "small_size"):
+            if getattr(self, name) % 32:
+                raise TlrError(f"{name}: must be a multiple of 32; found {getattr(self, name)}")
+
 
 @dataclass(frozen=True)
 class PipelineConfig:
@@ -94,3 +115,7 @@ class PipelineConfig:
     queue_size: int = 8               # bounded queues between threads
     timeout_s: float = 10.0           # a thread waiting this long for its input fails the run
     seed: int = 0
+
+    def validate(self) -> None:
+        require(self, detect_every=">=1", live_detect_every=">=1", duplicate_iou="0..1", min_track_confidence="0..1",
+                queue_size=">=1", timeout_s=">0")

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from tlr.config import require
+
 THUMB = (32, 18)
 
 
@@ -25,6 +27,9 @@ class SceneCutConfig:
                                    # of every drive here >= 0.84 up to four frames apart; the cut in udacity_site 0.51)
     min_change: float = 20.0       # ... and differing by more than this many grey levels on average
                                    # (measured: <= 11.4 up to four frames apart; the udacity_site cut 56.5)
+
+    def validate(self) -> None:
+        require(self, max_correlation="-1..1", min_change=">=0")
 
 
 def thumbnail(frame: np.ndarray) -> np.ndarray:

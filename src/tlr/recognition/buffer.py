@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from tlr.config import require
 from tlr.boxes import centre_distance
 
 
@@ -24,6 +25,9 @@ class BufferConfig:
     max_misses: int = 2             # detections in a row without the target before it leaves
                                     # (2 measured better than 3 on udacity_site and synthetic drives)
     min_score: float = 0.0          # detections below this score are ignored by the buffer
+
+    def validate(self) -> None:
+        require(self, match_distance=">0", confirm_hits=">=1", max_misses=">=1", min_score="0..1")
 
 
 @dataclass

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from tlr.config import require
+
 # probability order everywhere: red, yellow, green, off (the detector's classes)
 RED, YELLOW, GREEN, OFF = range(4)
 
@@ -37,6 +39,10 @@ class ColourConfig:
     detector_weight: float = 1.0
     classifier_weight: float = 1.0 # the state classifier on the light's crop (tlr.classifier), when one runs
     floor: float = 0.05            # every cue's probability is mixed with this much uniform
+
+    def validate(self) -> None:
+        require(self, min_value="0..255", min_saturation="0..255", top_fraction="0..1", min_lit_fraction="0..1",
+                hue_weight=">=0", position_weight=">=0", detector_weight=">=0", classifier_weight=">=0", floor="0..1")
 
 
 def hue_cue(crop_bgr: np.ndarray, cfg: ColourConfig = ColourConfig()) -> tuple[np.ndarray, np.ndarray | None]:

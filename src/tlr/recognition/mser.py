@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from tlr.config import require
 from tlr.boxes import iou_matrix
 
 
@@ -19,6 +20,9 @@ class MserConfig:
     min_iou: float = 0.4            # accept a region only if it overlaps the detection this much
     delta: int = 5                  # MSER stability step
     min_box_px: float = 8.0         # smaller boxes are left as detected
+
+    def validate(self) -> None:
+        require(self, margin=">=0", min_iou="0..1", delta=">=1", min_box_px=">=0")
 
 
 def mser_correct(frame: np.ndarray, box: np.ndarray, cfg: MserConfig = MserConfig()) -> np.ndarray:

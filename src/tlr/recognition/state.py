@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tlr.config import require
+from tlr.errors import TlrError
 from tlr.types import LightState
 
 _CLASS_STATE = (LightState.RED, LightState.YELLOW, LightState.GREEN, LightState.OFF)
@@ -42,8 +44,12 @@ class StateConfig:
                                      # 1.0 or more: the usual hysteresis
 
     def validate(self) -> None:
-        if self.yellow_after_red not in ("hold_red", "red_yellow", "allow"):
-            raise ValueError(f"yellow_after_red must be hold_red, red_yellow or allow, got {self.yellow_after_red!r}")
+        require(self, yellow_after_red=("hold_red", "red_yellow", "allow"), smoothing="0..1", switch_margin=">=0",
+                switch_frames=">=1", hold_s=">=0", green_hold_s=">=0", flash_window_s=">0", flash_min_hz=">0",
+                flash_max_hz=">0", flash_min_cycles=">=1", flash_min_lit_share="0..1", flash_min_phase_s=">=0",
+                min_confidence="0..1", green_min_confidence="0..1", leave_green_prob=">=0")
+        if self.flash_min_hz >= self.flash_max_hz:
+            raise TlrError(f"flash_min_hz: must be below flash_max_hz ({self.flash_max_hz:g}); found {self.flash_min_hz:g}")
 
 
 class LightStateFilter:

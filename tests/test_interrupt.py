@@ -1,0 +1,30 @@
+"""Ctrl-C at any moment of a run: exit 130, one line, no traceback, no core dump, no outputs."""
+
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from tlr.detector.runtime import DEFAULT_MODEL
+
+
+@pytest.mark.skipif(not DEFAULT_MODEL.exists(), reason="no shipped model")
+def test_ctrl_c_during_start_up_and_run_exits_130(tmp_path):
+    subprocess.run([sys.executable, "-m", "tlr.cli", "synth", "--out", str(tmp_path / "clip"), "--frames", "60",
+                    "--size", "640x360", "--video"], check=True, capture_output=True)
+    video = str(tmp_path / "clip" / "video.mp4")
+    for k, delay in enumerate((0.2, 0.6, 1.0, 1.5, 2.2, 3.0, 4.0)):
+        out = tmp_path / f"out{k}"
+        p = subprocess.Popen([sys.executable, "-m", "tlr.cli", "run", video, "--out", str(out)],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(delay)
+        p.send_signal(signal.SIGINT)
+        _, err = p.communicate(timeout=120)
+        if p.returncode == 0:      # finished before the signal: nothing to check
+            continue
+        assert p.returncode == 130, (delay, p.returncode, err)
+        assert "Traceback" not in err and "terminate called" not in err, (delay, err)
+        assert err.strip().splitlines()[-1] == "tlr: interrupted", (delay, err)
+        assert not (out / "lights.jsonl").exists(), delay
