@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def clip(tmp_path_factory):
     out = tmp_path_factory.mktemp("api_clip")
-    write_synth(SynthConfig(width=640, height=360, frames=30, seed=4, vibration_deg=0.1), out)
+    write_synth(SynthConfig(width=640, height=360, frames=30, seed=4, vibration_deg=0.1), out, video=True)
     return out, tlr.read_dataset(out / "labels.csv")
 
 
@@ -68,7 +68,8 @@ def test_readme_example_runs(clip, monkeypatch):
     text = (ROOT / "README.md").read_text()
     code = re.search(r"```python\n(.*?)```", text, re.S).group(1)
     assert "tlr.Recognizer()" in code
-    code = code.replace('"drive.mp4"', repr(str(folder / "frames")))
+    assert code.count('"drive.mp4"') == 2
+    code = code.replace('"drive.mp4"', repr(str(folder / "video.mp4")))
     namespace = {}
     exec(compile(code, "README.md", "exec"), namespace)
-    assert namespace["rec"] is not None
+    assert namespace["result"].index == 29          # the step loop went through the whole clip

@@ -104,3 +104,12 @@ def test_detect_is_all_or_nothing(tmp_path, fixtures):
     r = run("detect", str(folder), "--out", str(tmp_path / "out"))
     assert r.returncode == 0, r.stderr
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["a.jpg", "detections.json"]
+
+
+def test_cli_reference_is_current():
+    """docs/cli.md is generated from the parser; change an option and this fails until it is rerun."""
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "docs" / "make_cli_md.py"
+    r = subprocess.run([sys.executable, str(script), "--check"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr

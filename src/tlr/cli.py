@@ -61,12 +61,22 @@ def _unit(text: str) -> float:
     return v
 
 
+class _Help(argparse.HelpFormatter):
+    """Help that shows an option's default where it has a meaningful one (not None, False or [])."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if "%(default)" in text or "(default" in text or action.default in (None, False, [], argparse.SUPPRESS) or not action.option_strings:
+            return text
+        return f"{text} (default: %(default)s)"
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (``tlr: error: ...``, exit 2), as every other error here;
     sub-commands show their defaults in ``--help``."""
 
     def __init__(self, *args, **kwargs):
-        kwargs.setdefault("formatter_class", argparse.ArgumentDefaultsHelpFormatter)
+        kwargs.setdefault("formatter_class", _Help)
         super().__init__(*args, **kwargs)
 
     def error(self, message: str):
@@ -469,8 +479,7 @@ def build_parser() -> argparse.ArgumentParser:
     from tlr.datasets import READ_FORMATS, WRITE_FORMATS
     from tlr.pipeline.config import BACKENDS
 
-    p = _Parser(prog="tlr", description="Traffic-light recognition: detection, tracking, state.",
-                formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p = _Parser(prog="tlr", description="Traffic-light recognition: detection, tracking, state.")
     p.add_argument("--version", action="version", version=f"tlr {__version__}")
     p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     sub = p.add_subparsers(dest="command", required=True)

@@ -9,12 +9,13 @@ from tlr.types import STATE_BGR, LightState
 
 
 def draw_boxes(frame: np.ndarray, boxes: np.ndarray, states, *, labels: list[str] | None = None,
-               dontcare: np.ndarray | None = None, thickness: int = 2, scale: float | None = None) -> np.ndarray:
+               dontcare: np.ndarray | None = None, thickness: int | None = None, scale: float | None = None) -> np.ndarray:
     """Return a copy of ``frame`` with each box outlined in its state's colour and labelled;
     don't-care boxes are drawn dashed-grey. Boxes are xyxy pixels. Labels of nearby boxes are
     moved apart so that none is drawn over another."""
     out = frame.copy()
-    scale = scale or max(0.35, min(out.shape[:2]) / 1000)   # text size
+    scale = scale or max(0.4, min(out.shape[:2]) / 1200)   # text size follows the frame (720p: 0.6, 4K: 1.8)
+    thickness = thickness or max(2, int(round(scale * 1.5)))
     boxes = np.asarray(boxes).reshape(-1, 4)
     states = [LightState(int(st)) for st in states][: len(boxes)]
     texts = [labels[i] if labels else st.label for i, st in enumerate(states)]
@@ -23,9 +24,14 @@ def draw_boxes(frame: np.ndarray, boxes: np.ndarray, states, *, labels: list[str
         pad = 2
         cv2.rectangle(out, (x1 - pad, y1 - pad), (x2 + pad, y2 + pad), (0, 0, 0), thickness + 2)
         cv2.rectangle(out, (x1 - pad, y1 - pad), (x2 + pad, y2 + pad), STATE_BGR[st], thickness)
-    for (org, _), text, st in zip(label_positions(boxes, texts, scale, out.shape), texts, states):
-        cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA)
-        cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, STATE_BGR[st], 1, cv2.LINE_AA)
+    weight = max(1, int(round(scale * 2)))
+    for (org, rect), text, st in zip(label_positions(boxes, texts, scale, out.shape), texts, states):
+        # on a dark plate, in a light tint of the state's colour: readable over sky and housings alike
+        x1, y1, x2, y2 = rect
+        plate = out[max(0, y1 - 1):y2 + 1, max(0, x1 - 2):x2 + 2]
+        plate[:] = (plate * 0.25).astype(np.uint8)
+        tint = tuple(int(c + (255 - c) * 0.45) for c in STATE_BGR[st])
+        cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, tint, weight, cv2.LINE_AA)
     if dontcare is not None:
         for box in np.asarray(dontcare).reshape(-1, 4):
             x1, y1, x2, y2 = (int(round(v)) for v in box)

@@ -30,6 +30,35 @@ def test_demo_end_to_end(tmp_path):
     assert summary["frames_processed"] == 40
 
 
+def test_outputs_match_their_json_schemas(tmp_path):
+    """lights.jsonl and summary.json of a real run validate against the shipped, versioned schemas,
+    and the annotated video is H.264 where PyAV is installed."""
+    jsonschema = pytest.importorskip("jsonschema")
+    from pathlib import Path
+
+    import tlr.pipeline.run as run_module
+
+    schemas = Path(run_module.__file__).resolve().parents[1] / "schemas"
+    r = tlr("demo", "--out", str(tmp_path / "demo"), "--frames", "60", "--seed", "2")
+    assert r.returncode == 0, r.stderr
+    lights = json.loads((schemas / "lights-1.schema.json").read_text())
+    records = [json.loads(line) for line in (tmp_path / "demo" / "lights.jsonl").read_text().splitlines()]
+    assert sum(len(rec["lights"]) for rec in records) > 0     # the schema is exercised on real lights
+    for rec in records:
+        jsonschema.validate(rec, lights)
+    summary = json.loads((tmp_path / "demo" / "summary.json").read_text())
+    jsonschema.validate(summary, json.loads((schemas / "summary-1.schema.json").read_text()))
+    try:
+        import av
+    except ImportError:
+        assert summary["video_codec"] == "mp4v"
+    else:
+        assert summary["video_codec"] == "h264"
+        with av.open(str(tmp_path / "demo" / "annotated.mp4")) as c:
+            assert c.streams.video[0].codec_context.name == "h264"
+            assert sum(1 for _ in c.decode(video=0)) == 60
+
+
 def test_run_bad_inputs_fail_cleanly(tmp_path):
     (tmp_path / "junk.mp4").write_bytes(b"\x00" * 4096)
     (tmp_path / "empty").mkdir()

@@ -1,6 +1,6 @@
 """``StateClassifier(model)(frame, boxes) -> (N, 4)`` class probabilities (red, yellow, green,
 off) of each box's crop, on one thread, no torch: OpenVINO where it is installed (bf16 where the
-CPU has it, a dynamic batch), else ONNX Runtime (fp32). Timings: the README's classifier section."""
+CPU has it, a dynamic batch), else ONNX Runtime (fp32). Timings: docs/classifier.md."""
 
 from __future__ import annotations
 

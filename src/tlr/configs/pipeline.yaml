@@ -9,7 +9,7 @@ classifier:                # the state classifier on every seen light's crop, ev
   model: null              # ONNX file; null = the shipped classifier
   backend: auto            # auto | openvino | openvino-fp32 | onnxruntime
 tracking:
-  n_particles: 45          # (60 before: README)
+  n_particles: 45          # (60 before: docs/pipeline.md)
   channels: [hsv, lbp]
 buffer:
   match_distance: 1.0      # box heights
@@ -20,7 +20,7 @@ mser:
 roi:                       # the detector on a window around each tracked light, every frame
   enabled: true
   size: 96                 # window side in network pixels (multiple of 32)
-  small_size: 0            # 64: lights whose context fits get a 64-pixel window, as sharp (measured: README)
+  small_size: 0            # 64: lights whose context fits get a 64-pixel window, as sharp (measured: docs/pipeline.md)
   context: 3.0             # window side >= this many times the light's long side
   zoom: 1.25               # windows up to 1.25x finer than the full frame, never finer than native pixels
   max_targets: 16
@@ -52,7 +52,7 @@ state:
   flash_min_phase_s: 0.1    # shorter lit or dark runs are misread frames, merged away before counting phases
 detect_every: 3            # every-frame mode: detect every 3rd frame
 live_detect_every: 8       # live mode: detect the newest frame after every 8 frames tracked
-live_detect_when_idle: false # ... or also whenever the tracker has caught up and waits (README: measured)
-live_lazy_decode: false     # live mode from a folder: decode only the frames a thread takes (README: measured)
+live_detect_when_idle: false # ... or also whenever the tracker has caught up and waits (docs/pipeline.md: measured)
+live_lazy_decode: false     # live mode from a folder: decode only the frames a thread takes (docs/pipeline.md: measured)
 duplicate_iou: 0.5         # two targets overlapping this much: the less confident ends
 min_track_confidence: 0.5

@@ -104,7 +104,8 @@ class TrainConfig:
     workers: int = 1
     threads: int = 0                   # torch intra-op threads, 0 = library default
     out: str = "runs/detector"
-    init_from: str = ""                # checkpoint whose (EMA) weights start this run: fine-tuning with a fresh optimiser and schedule
+    init_from: str = ""                # weights that start this run (fine-tuning, fresh optimiser and schedule): a
+                                       # checkpoint (its EMA weights), an exported .onnx, or "shipped" (this package's model)
     val_labels: tuple[str, ...] = ()
     val_split: str | None = "val"
     val_every: int = 1                 # epochs

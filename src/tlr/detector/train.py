@@ -136,7 +136,11 @@ def train(exp: DetectorExperiment, *, resume: bool = False, max_steps: int | Non
         optimizer.load_state_dict(ck["optimizer"]); step = ck["step"]
         log.info("resumed from %s at step %d", last, step)
     elif tc.init_from:
-        path = Path(tc.init_from)
+        if tc.init_from == "shipped":   # the detector this package ships (an ONNX export)
+            from tlr.detector.runtime import DEFAULT_MODEL
+            path = DEFAULT_MODEL
+        else:
+            path = Path(tc.init_from)
         if not path.is_file():
             raise TlrError(f"train.init_from: checkpoint not found: {path}")
         if path.suffix == ".onnx":   # an exported model: folded batch norms re-inflated on training crops

@@ -59,7 +59,7 @@ class RoiConfig:
     context: float = 3.0              # window side >= this many times the light's long side
     zoom: float = 1.25                # windows up to this many times finer than the full-frame detection (never
                                       # finer than the frame's own pixels where the full frame is shrunk; 1280x720:
-                                      # native pixels; within the training scale jitter; measured in the README)
+                                      # native pixels; within the training scale jitter; measured in docs/pipeline.md)
     max_targets: int = 16             # per frame, the most confident targets get a window
     max_shift: float = 1.0            # a window's nearest box re-centres the target if their centres are at
                                       # most this many box heights apart (as the buffer matches; measured
@@ -78,7 +78,7 @@ class RoiConfig:
                                       # confirmed it (measured: recall up, precision down, F1 the same)
     max_windows_behind: int = 16      # live mode, on a frame when a newer one is already waiting: at most this many
                                       # windows, on the targets corrected longest ago first (0: none, the
-                                      # previous behaviour; measured in the README)
+                                      # previous behaviour; measured in docs/pipeline.md)
 
     def validate(self) -> None:
         require(self, size=">=32", small_size=">=0", context=">=1", zoom=">=1", max_targets=">=0", max_shift=">0",
@@ -93,7 +93,7 @@ class RoiConfig:
 class PipelineConfig:
     detector: DetectorRunConfig = field(default_factory=DetectorRunConfig)
     classifier: ClassifierRunConfig = field(default_factory=ClassifierRunConfig)
-    tracking: ICFTConfig = field(default_factory=lambda: ICFTConfig(n_particles=45))   # (60 before: README)
+    tracking: ICFTConfig = field(default_factory=lambda: ICFTConfig(n_particles=45))   # (60 before: docs/pipeline.md)
     buffer: BufferConfig = field(default_factory=BufferConfig)
     mser: MserConfig = field(default_factory=MserConfig)
     roi: RoiConfig = field(default_factory=RoiConfig)
@@ -105,10 +105,10 @@ class PipelineConfig:
                                       # (1 = a detector that never waits, the paper's loop)
     live_detect_when_idle: bool = False  # live mode: the detector also takes the newest frame whenever the tracker has
                                       # finished it and waits for the source (a source slower than the pipeline).
-                                      # Measured: synthetic recall up, real precision down (README), so off
+                                      # Measured: synthetic recall up, real precision down (docs/pipeline.md), so off
     live_lazy_decode: bool = False    # live mode from a folder: decode only the frames a thread takes (dropped
                                       # ones never). Measured: the decoding moves onto the tracking thread, the
-                                      # critical path: fewer frames and lower live F1 (README), so off by default
+                                      # critical path: fewer frames and lower live F1 (docs/pipeline.md), so off by default
     duplicate_iou: float = 0.5        # two targets overlapping this much are one light: the less confident
                                       # ends (0: never merged)
     min_track_confidence: float = 0.5 # a target whose filter confidence drops below is "not seen" this frame

@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 from tlr.errors import TlrError
+from tlr.io.video_writer import VideoWriter
 from tlr.types import Detections, LightState
 from tlr.viz import draw_boxes
 
@@ -59,10 +60,12 @@ def frame_record(index: int, t: float, lights: Detections) -> dict:
 def annotate(frame: np.ndarray, lights: Detections, fps: float | None = None) -> np.ndarray:
     labels = [f"#{int(tid)} {LightState(int(st)).label}{' flashing' if fl else ''} {float(conf):.2f}"
               for st, fl, conf, tid in zip(lights.state, lights.flashing, lights.score, lights.track_id)]
-    img = draw_boxes(frame, lights.xyxy, lights.state, labels=labels, scale=0.5)
-    if fps is not None:
-        cv2.putText(img, f"{fps:.1f} FPS", (10, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (0, 0, 0), 4, cv2.LINE_AA)
-        cv2.putText(img, f"{fps:.1f} FPS", (10, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (255, 255, 255), 2, cv2.LINE_AA)
+    img = draw_boxes(frame, lights.xyxy, lights.state, labels=labels)
+    if fps is not None:   # sized like the labels: 720p 0.8, 4K 2.4
+        s = max(0.6, min(img.shape[:2]) / 900)
+        org = (int(10 * s), int(34 * s))
+        cv2.putText(img, f"{fps:.1f} FPS", org, cv2.FONT_HERSHEY_SIMPLEX, s, (0, 0, 0), int(5 * s), cv2.LINE_AA)
+        cv2.putText(img, f"{fps:.1f} FPS", org, cv2.FONT_HERSHEY_SIMPLEX, s, (255, 255, 255), max(1, int(2 * s)), cv2.LINE_AA)
     return img
 
 
@@ -81,6 +84,7 @@ class Outputs:
         self.mot = open(self.tmpdir / "tracks.mot.txt", "w", encoding="utf-8")
         self.video_fps, self.want_video = fps, video
         self.writer = None
+        self.video_codec: str | None = None   # h264 or mp4v, once the first frame is written
         self.frames = 0
         self._t_start = None
 
@@ -93,10 +97,8 @@ class Outputs:
         if self.want_video and frame is not None:
             if self.writer is None:
                 h, w = frame.shape[:2]
-                self.writer = cv2.VideoWriter(str(self.tmpdir / "annotated.mp4"), cv2.VideoWriter_fourcc(*"mp4v"),
-                                              self.video_fps, (w, h))
-                if not self.writer.isOpened():
-                    raise TlrError("cannot open an mp4 writer for the annotated video")
+                self.writer = VideoWriter(self.tmpdir / "annotated.mp4", self.video_fps, (w, h))
+                self.video_codec = self.writer.codec
             self.writer.write(annotate(frame, lights, fps_now))
         self.frames += 1
 
@@ -105,7 +107,7 @@ class Outputs:
             if not f.closed:
                 f.close()
         if self.writer is not None:
-            self.writer.release()
+            self.writer.close()
             self.writer = None
 
     def commit(self, summary: dict) -> list[Path]:

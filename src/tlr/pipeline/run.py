@@ -15,6 +15,7 @@ from tlr.pipeline.runner import FrameResult, Pipeline
 from tlr.types import LightState
 
 log = logging.getLogger(__name__)
+SUMMARY_SCHEMA = "tlr-summary-1"   # src/tlr/schemas/summary-1.schema.json; lights.jsonl: lights-1.schema.json
 
 
 def make_detector(cfg: PipelineConfig):
@@ -59,9 +60,10 @@ def run_pipeline(input_spec: str, out: str | Path, config: PipelineConfig = Pipe
     except BaseException:
         outputs.discard()
         raise
-    result = {"input": input_spec, **summary.as_dict(), "source_fps": source.fps,
+    result = {"schema": SUMMARY_SCHEMA, "input": input_spec, **summary.as_dict(), "source_fps": source.fps,
               "detector_backend": getattr(det, "backend", None),
               "classifier_backend": getattr(pipe.classifier, "backend", None), "tracks": len(ids),
-              "flashing_tracks": len(flashing_ids), "light_frames_by_state": dict(states)}
+              "flashing_tracks": len(flashing_ids), "light_frames_by_state": dict(states),
+              "video_codec": outputs.video_codec}
     result["files"] = [str(p) for p in outputs.commit(result)]
     return result

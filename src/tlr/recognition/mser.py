@@ -15,7 +15,7 @@ from tlr.boxes import iou_matrix
 
 @dataclass(frozen=True)
 class MserConfig:
-    enabled: bool = False           # off by default: benchmarks/mser_correction.py measured it (see README)
+    enabled: bool = False           # off by default: benchmarks/mser_correction.py measured it (see docs/pipeline.md)
     margin: float = 0.5             # crop = box grown by this fraction of its size on each side
     min_iou: float = 0.4            # accept a region only if it overlaps the detection this much
     delta: int = 5                  # MSER stability step
