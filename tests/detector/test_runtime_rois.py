@@ -104,3 +104,27 @@ def test_small_windows_for_small_lights_keep_the_sharpness(monkeypatch):
     assert [n for _, n in made] == [96, 96] and all(len(d) for d in found)
     with pytest.raises(TlrError, match="multiple of 32"):
         det.detect_rois(large, large_truth, small_size=50)
+
+
+@pytest.mark.parametrize("backend", ["openvino", "onnxruntime"])
+def test_pyramid_adds_only_large_lights_from_its_coarse_level(backend):
+    """A coarse level whose size floor nothing reaches changes nothing; a head too large for the
+    full-frame pass (600 px tall in a 1280x720 frame: 480 network px) is found by the coarse level,
+    with a box that fits."""
+    plain = DetectorRuntime(backend=backend, threads=1, pyramid=())
+    frame, truth = scene(28)
+    never = DetectorRuntime(backend=backend, threads=1, pyramid=(0.375,), pyramid_min_height=1e9)(frame)
+    base = plain(frame)
+    np.testing.assert_allclose(never.xyxy, base.xyxy, atol=1e-3)
+    np.testing.assert_allclose(never.score, base.score, atol=1e-6)
+
+    rng = np.random.default_rng(1)
+    big = rng.normal(150, 10, (720, 1280, 3)).clip(0, 255).astype(np.float32)
+    box = np.asarray(composite(big, render_head(HeadStyle(), LightState.GREEN, 600.0), 640, 60), np.float32)
+    big = big.clip(0, 255).astype(np.uint8)
+    pyr = DetectorRuntime(backend=backend, threads=1, pyramid=(0.375,))
+    assert pyr.pyramid == (0.375,)
+    found = pyr(big, score_threshold=0.2)
+    assert len(found) and iou_matrix(box[None], found.xyxy).max() >= 0.5, (box, found.xyxy, found.score)
+    with pytest.raises(TlrError, match="pyramid"):
+        DetectorRuntime(backend=backend, pyramid=(1.5,))

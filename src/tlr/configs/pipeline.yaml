@@ -4,6 +4,7 @@ detector:
   backend: auto            # auto | openvino | openvino-fp32 | onnxruntime
   threads: 1               # inference threads (the tracker keeps the other core)
   score_threshold: null    # null = the model's operating point
+  pyramid: null            # further whole-frame scales for large lights, e.g. [0.375]; null = the model's
 classifier:                # the state classifier on every seen light's crop, every frame (tlr.classifier)
   enabled: true
   model: null              # ONNX file; null = the shipped classifier

@@ -120,6 +120,9 @@ class DetectConfig:
     nms_iou: float = 0.45
     max_detections: int = 100
     min_score_for_ap: float = 0.01     # keep low-score boxes for AP
+    pyramid: tuple[float, ...] = ()    # run time: further whole-frame scales for lights too large for the
+                                       # full-frame pass (DetectorRuntime; measured in docs/detector.md)
+    pyramid_min_height: float = 64.0   # ... whose boxes count from this many network pixels tall
 
 
 @dataclass(frozen=True)

@@ -112,19 +112,39 @@ def decode(outputs: list[np.ndarray], strides: tuple[int, ...], score_threshold:
             np.concatenate(all_probs).astype(np.float32))
 
 
-def postprocess(outputs: list[np.ndarray], strides: tuple[int, ...], letterbox: Letterbox | Window, *,
-                score_threshold: float, nms_iou: float, max_detections: int) -> Detections:
-    """Decode, class-agnostic NMS (one light, one box), map to frame pixels -> ``Detections``
-    with ``state`` = most likely class and ``data["class_probs"]``."""
+def candidates(outputs: list[np.ndarray], strides: tuple[int, ...], letterbox: Letterbox | Window, *,
+               score_threshold: float, min_height: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Decoded candidates before NMS, in frame pixels: (boxes, scores, class_probs), the best
+    ``PRE_NMS_TOP_K`` by score. ``min_height`` (network pixels of this input): smaller boxes are
+    dropped (a coarse pyramid level leaves small lights to the finer one)."""
     boxes, scores, probs = decode(outputs, strides, score_threshold)
+    if min_height > 0 and len(boxes):
+        tall = boxes[:, 3] - boxes[:, 1] >= min_height
+        boxes, scores, probs = boxes[tall], scores[tall], probs[tall]
     if len(boxes) > PRE_NMS_TOP_K:
         top = np.argpartition(-scores, PRE_NMS_TOP_K)[:PRE_NMS_TOP_K]
         boxes, scores, probs = boxes[top], scores[top], probs[top]
+    return letterbox.boxes_to_frame(boxes), scores, probs
+
+
+def select(boxes: np.ndarray, scores: np.ndarray, probs: np.ndarray, *, nms_iou: float, max_detections: int,
+           num_classes: int) -> Detections:
+    """Class-agnostic NMS (one light, one box) of frame-pixel candidates -> ``Detections`` with
+    ``state`` = most likely class and ``data["class_probs"]``."""
     if len(boxes) == 0:
-        return Detections(np.zeros((0, 4), np.float32), data={"class_probs": np.zeros((0, probs.shape[1]), np.float32)})
+        return Detections(np.zeros((0, 4), np.float32), data={"class_probs": np.zeros((0, num_classes), np.float32)})
     keep = nms(boxes, scores, nms_iou)[:max_detections]
-    boxes = letterbox.boxes_to_frame(boxes[keep])
+    boxes = boxes[keep]
     valid = (boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])
     keep = keep[valid]
     return Detections(boxes[valid], score=scores[keep], state=probs[keep].argmax(1).astype(np.int8),
                       data={"class_probs": probs[keep]})
+
+
+def postprocess(outputs: list[np.ndarray], strides: tuple[int, ...], letterbox: Letterbox | Window, *,
+                score_threshold: float, nms_iou: float, max_detections: int) -> Detections:
+    """Decode, class-agnostic NMS (one light, one box), map to frame pixels -> ``Detections``
+    with ``state`` = most likely class and ``data["class_probs"]``."""
+    boxes, scores, probs = candidates(outputs, strides, letterbox, score_threshold=score_threshold)
+    return select(boxes, scores, probs, nms_iou=nms_iou, max_detections=max_detections,
+                  num_classes=outputs[0].shape[-1] - 5)

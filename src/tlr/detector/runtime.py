@@ -10,7 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from tlr.detector.postprocess import Letterbox, Window, postprocess, to_input_tensor
+from tlr.detector.postprocess import Letterbox, Window, candidates, postprocess, select, to_input_tensor
 from tlr.errors import TlrError
 from tlr.io.models import read_tlr_onnx
 from tlr.types import Detections
@@ -30,10 +30,16 @@ class DetectorRuntime:
             the CPU has it), ``openvino-fp32``, or ``onnxruntime``.
         threads: inference threads (explicit, so the runtime cannot starve the tracker).
         score_threshold, nms_iou, max_detections: post-processing; default from the model's config.
+        pyramid: further scales of the whole frame, relative to the full-frame scale (e.g.
+            ``(0.375,)``; default: the model's ``detect.pyramid``): each runs on a correspondingly smaller input and contributes only boxes
+            at least ``pyramid_min_height`` network pixels tall there, i.e. the lights too large for
+            the full-frame pass (an image pyramid with a size range per level, as in SNIP: a
+            network sees each object at the scales it was trained on). Merged by one NMS.
     """
 
     def __init__(self, model: str | Path | None = None, *, backend: str = "auto", threads: int = 1,
-                 score_threshold: float | None = None, nms_iou: float | None = None, max_detections: int | None = None):
+                 score_threshold: float | None = None, nms_iou: float | None = None, max_detections: int | None = None,
+                 pyramid: tuple[float, ...] | None = None, pyramid_min_height: float | None = None):
         path = Path(model) if model else DEFAULT_MODEL
         if not path.is_file():
             raise TlrError(f"model file not found: {path}")
@@ -55,6 +61,15 @@ class DetectorRuntime:
         self.nms_iou = detect.get("nms_iou", 0.45) if nms_iou is None else nms_iou
         self.max_detections = detect.get("max_detections", 100) if max_detections is None else max_detections
         self.backend = self._open(path, backend, threads, ort_sess)
+        pyramid = detect.get("pyramid", ()) if pyramid is None else pyramid
+        self.pyramid = tuple(float(p) for p in pyramid)
+        self.pyramid_min_height = float(detect.get("pyramid_min_height", 64.0) if pyramid_min_height is None
+                                        else pyramid_min_height)
+        if any(not 0.1 <= p < 1.0 for p in self.pyramid):
+            raise TlrError(f"pyramid scales must be in [0.1, 1), got {list(self.pyramid)}")
+        if self.pyramid and self.roi_capable is False:
+            raise TlrError(f"{path}: fixed input size; a pyramid needs a model exported with dynamic axes")
+        self._levels = {}   # pyramid scale -> (input width, height, infer function), built on first use
 
     def _open(self, path: Path, backend: str, threads: int, ort_sess) -> str:
         if backend in ("auto", "openvino", "openvino-fp32"):
@@ -123,9 +138,41 @@ class DetectorRuntime:
 
     def __call__(self, frame: np.ndarray, score_threshold: float | None = None) -> Detections:
         outs, lb = self.raw(frame)
-        return postprocess(outs, self.strides, lb,
-                           score_threshold=self.score_threshold if score_threshold is None else score_threshold,
-                           nms_iou=self.nms_iou, max_detections=self.max_detections)
+        thr = self.score_threshold if score_threshold is None else score_threshold
+        if not self.pyramid:
+            return postprocess(outs, self.strides, lb, score_threshold=thr, nms_iou=self.nms_iou,
+                               max_detections=self.max_detections)
+        found = [candidates(outs, self.strides, lb, score_threshold=thr)]
+        if frame.ndim == 2:
+            frame = np.repeat(frame[..., None], 3, axis=2)
+        for scale in self.pyramid:
+            w, h, infer = self._level(scale)
+            level = Letterbox.fit(frame.shape[1], frame.shape[0], w, h)
+            found.append(candidates(infer(level.apply(frame, w, h)), self.strides, level, score_threshold=thr,
+                                    min_height=self.pyramid_min_height))
+        boxes, scores, probs = (np.concatenate(parts) for parts in zip(*found))
+        return select(boxes, scores, probs, nms_iou=self.nms_iou, max_detections=self.max_detections,
+                      num_classes=len(self.class_names))
+
+    def _level(self, scale: float):
+        """(input width, height, canvas -> raw outputs) of a pyramid level: the network input
+        scaled by ``scale``, rounded to the largest stride; its own compiled model."""
+        if scale not in self._levels:
+            s = max(self.strides)
+            w = max(s, int(round(self.input_width * scale / s)) * s)
+            h = max(s, int(round(self.input_height * scale / s)) * s)
+            if self._ov is not None:
+                compiled = self._compile_openvino(self.path, [1, 3, h, w])
+                request, outputs = compiled.create_infer_request(), compiled.outputs
+
+                def infer(canvas, request=request, outputs=outputs):
+                    res = request.infer({0: np.ascontiguousarray(canvas)[None]})
+                    return [res[o][0] for o in outputs]
+            else:
+                def infer(canvas):
+                    return [o[0] for o in self._sess.run(None, {"image": to_input_tensor(canvas)})]
+            self._levels[scale] = (w, h, infer)
+        return self._levels[scale]
 
     def detect_rois(self, frame: np.ndarray, boxes: np.ndarray, *, size: int = 96, context: float = 3.0,
                     score_threshold: float | None = None, zoom: float = 1.0, small_size: int = 0) -> list[Detections]:

@@ -25,9 +25,12 @@ class DetectorRunConfig:
     backend: str = "auto"
     threads: int = 1                  # inference threads (the tracker keeps the other core)
     score_threshold: float | None = None   # None = the model's operating point
+    pyramid: tuple[float, ...] | None = None   # further whole-frame scales for large lights; None = the model's
 
     def validate(self) -> None:
         require(self, backend=BACKENDS, threads=">=1", score_threshold="0..1")
+        if self.pyramid is not None and any(not 0.1 <= p < 1 for p in self.pyramid):
+            raise TlrError(f"pyramid: scales must be in [0.1, 1); found {list(self.pyramid)}")
 
 
 @dataclass(frozen=True)

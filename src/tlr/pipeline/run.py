@@ -22,7 +22,8 @@ def make_detector(cfg: PipelineConfig):
     from tlr.detector.runtime import DetectorRuntime
 
     d = cfg.detector
-    return DetectorRuntime(d.model, backend=d.backend, threads=d.threads, score_threshold=d.score_threshold)
+    return DetectorRuntime(d.model, backend=d.backend, threads=d.threads, score_threshold=d.score_threshold,
+                           pyramid=d.pyramid)
 
 
 def run_pipeline(input_spec: str, out: str | Path, config: PipelineConfig = PipelineConfig(), *, live: bool = False,
