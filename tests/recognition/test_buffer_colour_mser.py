@@ -58,9 +58,17 @@ def test_colour_from_hue_and_position():
 
 
 def test_detector_cue_breaks_a_tie():
+    """On a head where hue sees no lit lamp, red, yellow and green tie on hue; the detector's
+    probabilities decide between them (with its weight at 0 both calls would give the same)."""
     frame, box = _scene(LightState.OFF)
-    p = light_colour(frame, box, np.array([0.05, 0.05, 0.05, 0.85]))
-    assert int(np.argmax(p)) == 3
+    yellow = light_colour(frame, box, np.array([0.05, 0.85, 0.05, 0.05]))
+    green = light_colour(frame, box, np.array([0.05, 0.05, 0.85, 0.05]))
+    assert int(np.argmax(yellow)) == 1 and int(np.argmax(green)) == 2
+    off = light_colour(frame, box, np.array([0.05, 0.05, 0.05, 0.85]))
+    assert int(np.argmax(off)) == 3
+    from tlr.recognition.colour import ColourConfig
+    blind = ColourConfig(detector_weight=0.0)
+    assert int(np.argmax(light_colour(frame, box, np.array([0.05, 0.85, 0.05, 0.05]), blind))) == 3
 
 
 def test_mser_tightens_a_loose_box_on_a_dark_housing():
