@@ -67,7 +67,7 @@ def ioa_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float) -> np.ndarray:
     """Greedy non-maximum suppression (OpenCV's ``dnn.NMSBoxes``). Returns kept indices, highest
-    score first. ``nms_reference`` is the plain numpy version it is tested against."""
+    score first."""
     import cv2
 
     boxes = np.asarray(boxes, np.float32).reshape(-1, 4)
@@ -79,21 +79,6 @@ def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float) -> np.ndarr
     keep = cv2.dnn.NMSBoxes(xywh.tolist(), (scores.astype(np.float64) + 1.0).tolist(), 0.0, float(iou_threshold))
     keep = np.asarray(keep, np.int64).reshape(-1)
     return keep[np.argsort(-scores[keep], kind="stable")]
-
-
-def nms_reference(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float) -> np.ndarray:
-    """Greedy non-maximum suppression in numpy. Returns kept indices, highest score first."""
-    boxes = np.asarray(boxes, dtype=np.float32).reshape(-1, 4)
-    order = np.argsort(-np.asarray(scores, dtype=np.float32), kind="stable")
-    keep: list[int] = []
-    while order.size:
-        i = int(order[0])
-        keep.append(i)
-        if order.size == 1:
-            break
-        ious = iou_matrix(boxes[i : i + 1], boxes[order[1:]])[0]
-        order = order[1:][ious <= iou_threshold]
-    return np.asarray(keep, dtype=np.int64)
 
 
 def centre_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -176,7 +176,9 @@ def cmd_train(args) -> int:
         from tlr.detector.train import train
     except ImportError as e:
         raise _needs_torch(e) from None
-    last = train(exp, resume=args.resume, max_steps=args.max_steps)
+    from tlr.eval.detection import evaluate_detector
+
+    last = train(exp, resume=args.resume, max_steps=args.max_steps, evaluate=evaluate_detector)
     print(f"checkpoint: {last}")
     return 0
 

@@ -3,6 +3,7 @@ import pytest
 
 import cv2
 
+from tlr.tracking.features_fast import compute_features_fast
 from tlr.tracking.features import (FeatureConfig, UNIFORM_LUT, bhattacharyya, compute_features, grey_levels,
                                    lbp_codes, parse_channels, sample_bilinear, sample_nearest)
 
@@ -35,7 +36,7 @@ def test_fast_kernels_match_reference(channels):
     boxes[:, 2:] = np.maximum(boxes[:, 2:], boxes[:, :2] + 2)
     boxes[0] = [-20, -20, -5, -5]  # wholly outside the frame
     a = compute_features(img, boxes, channels, FeatureConfig(), (12, 24))
-    b = compute_features(img, boxes, channels, FeatureConfig(), (12, 24), fast=True)
+    b = compute_features_fast(img, boxes, channels, FeatureConfig(), (12, 24))
     for name in ("hue", "sat", "lbp", "hog"):
         x, y = getattr(a, name), getattr(b, name)
         assert (x is None) == (y is None)
@@ -53,7 +54,7 @@ def test_fast_kernels_match_reference_on_upsampled_tiny_lights():
         wh = rng.uniform(1, 30, (60, 2))
         boxes = np.concatenate([c, c + wh], 1).astype(np.float32)
         a = compute_features(img, boxes, ("hsv", "lbp"), FeatureConfig(), patch)
-        b = compute_features(img, boxes, ("hsv", "lbp"), FeatureConfig(), patch, fast=True)
+        b = compute_features_fast(img, boxes, ("hsv", "lbp"), FeatureConfig(), patch)
         assert np.array_equal(a.hue, b.hue) and np.array_equal(a.sat, b.sat) and np.array_equal(a.lbp, b.lbp)
 
 

@@ -89,8 +89,11 @@ def save_checkpoint(path: Path, model, ema, optimizer, step: int, exp: DetectorE
     os.replace(tmp, path)
 
 
-def train(exp: DetectorExperiment, *, resume: bool = False, max_steps: int | None = None) -> Path:
-    """Train, checkpointing to ``exp.train.out``; returns the last checkpoint's path."""
+def train(exp: DetectorExperiment, *, resume: bool = False, max_steps: int | None = None, evaluate=None) -> Path:
+    """Train, checkpointing to ``exp.train.out``; returns the last checkpoint's path.
+    ``evaluate(predict, samples, score_threshold=) -> metrics`` (``tlr.eval.detection.
+    evaluate_detector``, passed in by the caller so that training does not depend on the
+    evaluation layer) scores the EMA weights on ``train.val_labels``; None: no validation."""
     tc = exp.train
     # -- 1. processes: one, or one per torchrun worker
     world = int(os.environ.get("WORLD_SIZE", "1"))
@@ -212,11 +215,10 @@ def train(exp: DetectorExperiment, *, resume: bool = False, max_steps: int | Non
         if rank == 0:
             save_checkpoint(last, model, ema, optimizer, step, exp, metrics)  # before validation, which can be slow
             epoch_done = step // tc.steps_per_epoch
-            if val_samples and (epoch_done % tc.val_every == 0 or step >= total_steps):
-                from tlr.eval.detection import evaluate_detector
+            if evaluate and val_samples and (epoch_done % tc.val_every == 0 or step >= total_steps):
                 ema.eval()
                 predictor = TorchPredictor(ema, exp, exp.detect.min_score_for_ap)
-                metrics = evaluate_detector(predictor, val_samples, score_threshold=exp.detect.score_threshold)
+                metrics = evaluate(predictor, val_samples, score_threshold=exp.detect.score_threshold)
                 metrics = {k: metrics[k] for k in ("precision", "recall", "f1", "ap50", "ap", "state_accuracy", "recall_by_height")}
                 logf.write(json.dumps({"step": step, "epoch": epoch_done, "val": metrics,
                                        "elapsed_s": round(time.time() - t_start, 1)}) + "\n")

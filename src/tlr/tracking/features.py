@@ -201,22 +201,12 @@ def _roi(frame: np.ndarray, boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def compute_features(frame: np.ndarray, boxes: np.ndarray, channels: tuple[str, ...], cfg: FeatureConfig,
-                     patch: tuple[int, int], fast: bool = False) -> ChannelFeatures:
+                     patch: tuple[int, int]) -> ChannelFeatures:
     """Features of every box (N, 4 xyxy) in a BGR uint8 frame. Colour conversion is done on the
-    region the boxes cover only. ``fast`` computes the hue/saturation and LBP histograms with the
-    compiled kernel of ``features_fast`` (same results)."""
+    region the boxes cover only. The numpy reference; ``features_fast.compute_features_fast`` is
+    the compiled version (same results), tested against this."""
     pw, ph = patch
     out = ChannelFeatures()
-    if fast and ("hsv" in channels or "lbp" in channels):
-        from tlr.tracking.features_fast import channel_histograms
-        hue, sat, lbp = channel_histograms(frame, boxes, pw, ph, cfg, "hsv" in channels, "lbp" in channels)
-        if "hsv" in channels:
-            out.hue, out.sat = hue, sat
-        if "lbp" in channels:
-            out.lbp = lbp
-        if "hog" not in channels:
-            return out
-        channels = ("hog",)
     roi, local = _roi(frame, boxes)
     if "hsv" in channels:
         hsv = cv2.cvtColor(roi, cv2.COLOR_BGR2HSV)   # OpenCV's 8-bit HSV (H in 0..179)

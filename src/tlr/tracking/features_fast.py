@@ -14,7 +14,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from tlr.tracking.features import UNIFORM_LUT, FeatureConfig
+from tlr.tracking.features import UNIFORM_LUT, ChannelFeatures, FeatureConfig, compute_features
 
 _LUT = UNIFORM_LUT.astype(np.int64)
 _SHIFT = 12   # OpenCV's 8-bit BGR -> HSV: fixed point with these division tables
@@ -281,3 +281,21 @@ def icft_step(frame: np.ndarray, s1: np.ndarray, s2: np.ndarray, estimate: np.nd
     """``icft_step_kernel`` with the feature configuration's tables: (s1, s2, estimate, confidence, ok)."""
     return icft_step_kernel(frame, s1, s2, estimate, z_motion, u, z_resample, *q_sqrt, params, patch[0], patch[1],
                             cfg.hue_bins, cfg.sat_bins, cfg.cells_x, cfg.cells_y, _LUT, _SDIV, _HDIV, hsv, lbp)
+
+
+def compute_features_fast(frame: np.ndarray, boxes: np.ndarray, channels: tuple[str, ...], cfg: FeatureConfig,
+                          patch: tuple[int, int]) -> ChannelFeatures:
+    """``features.compute_features`` with the hue/saturation and LBP histograms from the compiled
+    kernel (same results); HOG, where asked for, from the numpy reference."""
+    pw, ph = patch
+    out = ChannelFeatures()
+    if "hsv" in channels or "lbp" in channels:
+        hue, sat, lbp = channel_histograms(frame, boxes, pw, ph, cfg, "hsv" in channels, "lbp" in channels)
+        if "hsv" in channels:
+            out.hue, out.sat = hue, sat
+        if "lbp" in channels:
+            out.lbp = lbp
+    if "hog" in channels:
+        out.hog = compute_features(frame, boxes, ("hog",), cfg, patch).hog
+    return out
+

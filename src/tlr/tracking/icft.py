@@ -20,7 +20,7 @@ from tlr.errors import TlrError
 from tlr.tracking import particle_filter as pf
 from tlr.tracking.features import (ChannelFeatures, FeatureConfig, bhattacharyya, compute_features, parse_channels,
                                    patch_shape)
-from tlr.tracking.features_fast import icft_step
+from tlr.tracking.features_fast import compute_features_fast, icft_step
 
 
 @dataclass(frozen=True)
@@ -116,7 +116,8 @@ class ICFT:
 
     # -- helpers -------------------------------------------------------------------------
     def _features(self, frame: np.ndarray, boxes: np.ndarray) -> ChannelFeatures:
-        return compute_features(frame, boxes, self.channels, self.cfg.features, self.patch, fast=self.cfg.fast)
+        features = compute_features_fast if self.cfg.fast else compute_features
+        return features(frame, boxes, self.channels, self.cfg.features, self.patch)
 
     def _init_particles(self, cxcywh: np.ndarray, velocity: np.ndarray) -> None:
         c = self.cfg

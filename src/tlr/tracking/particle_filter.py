@@ -86,6 +86,3 @@ def sorted_resample(w: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     u = (rng.random() + np.arange(n)) / n
     return order[np.searchsorted(cdf, u, side="right").clip(0, n - 1)]
 
-
-def effective_sample_size(w: np.ndarray) -> float:
-    return float(1.0 / np.sum(w * w))
