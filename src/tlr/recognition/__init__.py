@@ -1,1 +1,6 @@
-"""Recognition: the inter-frame buffer, MSER box correction, colour from hue, temporal state logic."""
+"""Recognition: the inter-frame buffer, MSER box correction, colour cues, temporal state logic.
+
+Entry points: ``buffer.InterFrameBuffer`` (which detections correct, start or end targets),
+``colour.light_colour`` (probabilities from hue, the detector and the classifier), ``state.
+LightStateFilter`` (one light's smoothed state and flashing), ``mser.mser_correct``.
+"""
