@@ -31,7 +31,8 @@ from tlr.types import Detections, LightState
 @dataclass(frozen=True)
 class Light:
     """One tracked light on one frame. ``box``: xyxy float pixels of the frame; ``age``: frames
-    since its track started; ``confidence`` in [0, 1]."""
+    since its track started; ``confidence`` in [0, 1]; ``confirmed``: False for a light reported
+    from a single detection after a jump (frames too far apart to track), until found again."""
 
     id: int
     box: tuple[float, float, float, float]
@@ -39,6 +40,7 @@ class Light:
     flashing: bool
     confidence: float
     age: int
+    confirmed: bool = True
 
 
 @dataclass(frozen=True)
@@ -55,8 +57,9 @@ class Result:
     def lights(self) -> list[Light]:
         d = self.detections
         age = d.data.get("age", np.zeros(len(d), np.int64))
+        confirmed = d.data.get("confirmed", np.ones(len(d), bool))
         return [Light(int(d.track_id[k]), tuple(float(v) for v in d.xyxy[k]), LightState(int(d.state[k])),
-                      bool(d.flashing[k]), float(d.score[k]), int(age[k])) for k in range(len(d))]
+                      bool(d.flashing[k]), float(d.score[k]), int(age[k]), bool(confirmed[k])) for k in range(len(d))]
 
 
 def _config(config):
@@ -119,8 +122,9 @@ class Recognizer:
         i = self._index
         t = i / 30.0 if t is None else float(t)
         rec = self._state
-        rec.track(i, frame)
-        if i % self.config.detect_every == 0:
+        jumps = len(rec.jump_frames)
+        rec.track(i, frame, t)
+        if i % self.config.detect_every == 0 or len(rec.jump_frames) > jumps:
             rec.apply_detection(i, self.detector(frame), i, frame)
         rec.refine(i, frame)
         self._index += 1

@@ -223,8 +223,9 @@ def cmd_average(args) -> int:
         from tlr.detector.average import average_checkpoints
     except ImportError as e:
         raise TlrError(f"average needs torch: pip install torch==2.13.0 'tlr[train]' ({e.name} is missing)") from None
-    average_checkpoints(args.checkpoints, args.out)
-    print(f"wrote {args.out} (mean of the EMA weights of {len(args.checkpoints)} checkpoints)")
+    average_checkpoints(args.checkpoints, args.out, args.weights)
+    how = "weighted mean" if args.weights else "mean"
+    print(f"wrote {args.out} ({how} of the EMA weights of {len(args.checkpoints)} checkpoints)")
     return 0
 
 
@@ -552,6 +553,8 @@ def build_parser() -> argparse.ArgumentParser:
     q = sub.add_parser("average", help="mean of the weights of checkpoints fine-tuned from one start (needs the [train] extra)")
     q.add_argument("checkpoints", nargs="+", help="two or more checkpoints of one architecture")
     q.add_argument("--out", required=True, help="checkpoint to write (export it with tlr export)")
+    q.add_argument("--weights", type=float, nargs="+", help="one weight per checkpoint (default: equal); with a "
+                   "run's init.pt: WiSE-FT")
     q.set_defaults(func=cmd_average)
 
     def runtime_args(q):

@@ -6,9 +6,11 @@ import pytest
 
 from tlr.eval.pipeline import evaluate_pipeline
 from tlr.io.sources import FolderSource, open_source
-from tlr.pipeline.config import PipelineConfig
+from tlr.datasets import read_dataset
+from tlr.pipeline.config import ClassifierRunConfig, PipelineConfig
 from tlr.pipeline.run import run_pipeline
 from tlr.pipeline.runner import Pipeline
+from tlr.synth.generator import SynthConfig, write_synth
 from tlr.types import LightState
 
 from pipeline.conftest import OracleDetector
@@ -178,3 +180,34 @@ def test_the_documented_config_file_holds_the_defaults():
     from tlr.pipeline.config import DEFAULT_CONFIG_FILE
 
     assert from_dict(PipelineConfig, yaml.safe_load(DEFAULT_CONFIG_FILE.read_text())) == PipelineConfig()
+
+
+def test_unrelated_frames_report_the_detectors_lights_unconfirmed(tmp_path):
+    """A folder of unrelated scenes (synthetic stills): every frame after the first is a jump; no
+    target survives one, and each frame's detections are reported as lights, unconfirmed, with ids
+    of their own. The recogniser is never blinder than its detector."""
+    write_synth(SynthConfig(width=640, height=360, frames=8, seed=21, mode="stills"), tmp_path)
+    samples = read_dataset(tmp_path / "labels.csv")
+    det = OracleDetector(samples)
+    cfg = PipelineConfig(classifier=ClassifierRunConfig(enabled=False))
+    results, summary = collect(Pipeline(cfg, det), FolderSource(tmp_path / "frames"))
+    assert summary.jump_frames == list(range(1, len(samples)))
+    seen_ids: set[int] = set()
+    for r, s in zip(results, samples):
+        ids = {int(t) for t in r.lights.track_id}
+        assert not ids & seen_ids                       # nothing survives a jump
+        seen_ids |= ids
+        if r.index > 0:
+            big = [b for b in s.boxes if max(b[2] - b[0], b[3] - b[1]) >= cfg.tracking.min_box_px]
+            assert len(r.lights) == len(big), (r.index, len(r.lights), len(big))
+            assert not r.lights.data["confirmed"].any()
+    assert sum(len(r.lights) for r in results) > 10
+
+
+def test_a_jump_ends_tracks_but_continuous_frames_confirm_them(synth_clip):
+    """On a continuous clip nothing is a jump and every light that is output is confirmed."""
+    folder, samples = synth_clip
+    cfg = PipelineConfig(classifier=ClassifierRunConfig(enabled=False))
+    results, summary = collect(Pipeline(cfg, OracleDetector(samples)), FolderSource(folder / "frames"))
+    assert summary.jump_frames == []
+    assert all(r.lights.data["confirmed"].all() for r in results)

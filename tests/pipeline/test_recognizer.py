@@ -228,16 +228,29 @@ def test_scene_cut_detector_ignores_exposure_changes_and_small_moving_lights():
     day = rng.integers(0, 255, (18, 32), dtype=np.uint8).repeat(20, 0).repeat(20, 1)
     day = np.dstack([day] * 3)
     cut = SceneCutDetector()
-    assert not cut(day)                                      # the first frame starts nothing
-    assert not cut((day * 0.4).astype(np.uint8))             # a tunnel: darker, same place
-    assert cut(np.ascontiguousarray(day[::-1]))              # another place
+    assert cut(day) == (False, False)                        # the first frame starts nothing
+    assert cut((day * 0.4).astype(np.uint8)) == (False, False)   # a tunnel: darker, same place
+    assert cut(np.ascontiguousarray(day[::-1])) == (True, True)  # another place
     night = np.zeros((360, 640, 3), np.uint8)
     cut = SceneCutDetector()
     for x in range(0, 300, 30):                              # one headlight crossing the dark
         night[:] = 0
         night[200:220, x:x + 20] = 255
-        assert not cut(night)
-    assert not cut(night[..., 0])                            # grey-scale frames work too
+        assert cut(night) == (False, False)
+    assert cut(night[..., 0]) == (False, False)              # grey-scale frames work too
+
+
+def test_jumps_are_frames_too_far_apart_or_too_different_to_track():
+    from tlr.pipeline.scene_cut import SceneCutDetector
+    rng = np.random.default_rng(2)
+    base = rng.integers(0, 255, (18, 32), dtype=np.uint8).repeat(20, 0).repeat(20, 1).astype(np.float32)
+    frame = lambda a: np.dstack([a.clip(0, 255).astype(np.uint8)] * 3)
+    det = SceneCutDetector()
+    det(frame(base), 0.0)
+    assert det(frame(base + rng.normal(0, 3, base.shape)), 1 / 30) == (False, False)   # the next video frame
+    assert det(frame(base), 2.0) == (False, True)                                    # the same view 2 s later
+    moved = np.roll(base, 60, axis=1) * 0.4 + base * 0.6                              # much of the view moved
+    assert det(frame(moved), 2.0 + 1 / 30) == (False, True)
 
 
 def test_a_window_recentres_a_tiny_target_that_drifted_but_not_onto_a_neighbour():

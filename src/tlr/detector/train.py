@@ -156,7 +156,9 @@ def train(exp: DetectorExperiment, *, resume: bool = False, max_steps: int | Non
             model.load_state_dict(ck["model"]); ema.load_state_dict(ck["model"])
         except (KeyError, RuntimeError) as e:
             raise TlrError(f"train.init_from: {path} does not fit this model config ({str(e).splitlines()[0]})") from None
-        log.info("initialised from %s (its step %d); fresh optimiser and schedule", path, ck.get("step", -1))
+        log.info("initialised from %s (its step %s); fresh optimiser and schedule", path, ck.get("step"))
+        if rank == 0:   # the starting weights, for interpolating back towards them (tlr average --weights)
+            save_checkpoint(out / "init.pt", model, ema, optimizer, 0, exp, None)
     net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
 
     def lr_at(s: int) -> float:  # linear warm-up, then cosine to 5 %

@@ -6,7 +6,7 @@ JSON Lines schema, one object per processed frame::
 
     {"frame": 12, "timestamp": 0.4,
      "lights": [{"id": 3, "box": [x1, y1, x2, y2], "state": "red", "flashing": false,
-                 "confidence": 0.91, "age": 40,
+                 "confidence": 0.91, "age": 40, "confirmed": true,
                  "elements": [{"color": 1, "shape": 1, "status": 2, "confidence": 0.91}]}]}
 
 ``elements`` are the light's lamps as ROS 2 ``autoware_perception_msgs/msg/TrafficLightElement``
@@ -49,11 +49,14 @@ def ros_elements(state: LightState, flashing: bool, confidence: float) -> list[d
 def frame_record(index: int, t: float, lights: Detections) -> dict:
     out = []
     ages = lights.data.get("age", np.zeros(len(lights), np.int64))
-    for box, st, fl, conf, tid, age in zip(lights.xyxy, lights.state, lights.flashing, lights.score, lights.track_id, ages):
+    confirmed = lights.data.get("confirmed", np.ones(len(lights), bool))
+    for box, st, fl, conf, tid, age, ok in zip(lights.xyxy, lights.state, lights.flashing, lights.score,
+                                               lights.track_id, ages, confirmed):
         state = LightState(int(st))
         c = round(float(conf), 4)
         out.append({"id": int(tid), "box": [round(float(v), 1) for v in box], "state": state.label,
-                    "flashing": bool(fl), "confidence": c, "age": int(age), "elements": ros_elements(state, bool(fl), c)})
+                    "flashing": bool(fl), "confidence": c, "age": int(age), "confirmed": bool(ok),
+                    "elements": ros_elements(state, bool(fl), c)})
     return {"frame": index, "timestamp": round(t, 4), "lights": out}
 
 

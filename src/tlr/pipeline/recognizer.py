@@ -7,9 +7,12 @@ detections through the inter-frame buffer, correct and add targets, tell colour 
     rec.refine(i, frame)                      # 3. windows around the targets not just detected
     lights = rec.output(i, t, frame)          # 4. Detections with ids, states, confidences
 
-A frame that looks nothing like the previous processed one (a cut in the video, a camera that
-restarted, a long gap in a stream: ``tlr.pipeline.scene_cut``) starts a
-new scene: every target and candidate ends, and detections computed before the cut are ignored.
+A frame that cannot be tracked from the previous processed one (a cut in the video, a camera
+that restarted, frames a second apart, a gap in the time stamps: a *jump*,
+``tlr.pipeline.scene_cut``) starts a new scene: every target and candidate ends, detections
+computed before it are ignored, and the first detection on or after it starts a target for each
+of its boxes at once, *unconfirmed* (``data["confirmed"]`` False) until a later detection or window
+finds it again: on sparse frames the recogniser reports what its detector sees, never less.
 
 Two targets on one light (a window re-centred one onto its neighbour's light, or a late
 detection started a second one) are merged before the output: of two targets overlapping at
@@ -70,12 +73,21 @@ class Recognizer:
         self._scene_cut = SceneCutDetector(config.scene_cut)
         self.scene_start = 0                    # first frame of the current scene
         self.scene_cuts = 0
+        self.jump_frames: list[int] = []        # frames a jump started a new scene on (cuts included)
+        self._after_jump = False                # the next detection starts its boxes unconfirmed
+        self.unconfirmed: set[int] = set()      # targets started so, not yet found again
 
-    def track(self, index: int, frame: np.ndarray) -> None:
-        """Step 1: propagate every target into frame ``index`` (after a scene cut: end them all)."""
-        if self._scene_cut(frame):   # never on the first frame
+    def track(self, index: int, frame: np.ndarray, t: float | None = None,
+              continuity: tuple[bool, bool] | None = None) -> None:
+        """Step 1: propagate every target into frame ``index`` at ``t`` seconds (after a jump: end
+        them all). ``continuity``: (cut, jump) against the previous frame when the caller measured
+        it (the reading thread does, to schedule a detection on a jump); else measured here."""
+        cut, jump = self._scene_cut(frame, t) if continuity is None else continuity
+        if jump:   # never on the first frame
             self.scene_start = index
-            self.scene_cuts += 1
+            self.scene_cuts += int(cut)
+            self.jump_frames.append(index)
+            self._after_jump = True
             for tid in list(self.tracker.ids):
                 self._drop(tid)
             self.buffer.reset()
@@ -102,6 +114,9 @@ class Recognizer:
             raise TlrError(f"detection of frame {det_index} applied at earlier frame {index}")
         if det_index < self.scene_start:   # computed on the scene before a cut
             return
+        if self._after_jump:   # nothing to confirm against: every box of this detection is reported
+            self._start_unconfirmed(det_index, dets, index, frame, det_frame)
+            return
         # the targets where they were on the detection's frame (or the last processed frame
         # before it, when live mode dropped that frame)
         earlier = [k for k in self.history if k <= det_index]
@@ -114,6 +129,7 @@ class Recognizer:
         decision = self.buffer.step(dets.xyxy, dets.score, then, det_index)
         probs = dets.data.get("class_probs")
         for tid, di in decision.corrections:
+            self.unconfirmed.discard(tid)
             if det_index == index:
                 self._fresh.add(tid)
             self.corrected[tid] = det_index
@@ -194,6 +210,7 @@ class Recognizer:
                 continue
             self.tracker.correct(tid, frame, box, update_template=rc.update_template)
             self.corrected[tid] = index
+            self.unconfirmed.discard(tid)
             if rc.keeps_alive:
                 self.buffer.seen(tid)
             probs = d.data.get("class_probs")
@@ -224,6 +241,26 @@ class Recognizer:
             self._start(frame, box, box, v, None if probs is None else probs[j], index)
             confirmed.append(c)
         self.buffer.promote(confirmed)
+
+    def _start_unconfirmed(self, det_index: int, dets: Detections, index: int, frame: np.ndarray,
+                           det_frame: np.ndarray | None) -> None:
+        """The first detection after a jump: a target for each box (large enough), unconfirmed;
+        the buffer ends one that the next detection round misses."""
+        self._after_jump = False
+        seen = det_frame if det_frame is not None and det_frame.shape == frame.shape else frame
+        probs = dets.data.get("class_probs")
+        keep = np.nonzero(np.asarray(dets.score) >= self.cfg.buffer.min_score)[0]
+        for di in keep:
+            box = self._clip(dets.xyxy[di], seen)
+            if self._too_small(box) or not _usable(box):
+                continue
+            tid = self._start(seen, box, box, np.zeros(2, np.float32), None if probs is None else probs[di], index)
+            self.unconfirmed.add(tid)
+            self.buffer.provisional(tid)
+            if det_index == index:
+                self._fresh.add(tid)
+        self.current = self.tracker.boxes()
+        self._remember(index)
 
     def _too_small(self, box: np.ndarray) -> bool:
         """Too small (or empty) to start a target on."""
@@ -265,6 +302,7 @@ class Recognizer:
 
     def _drop(self, tid: int) -> None:
         self.tracker.remove(tid)
+        self.unconfirmed.discard(tid)
         for d in (self.filters, self.det_probs, self.clf_probs, self.first_frame, self.corrected):
             d.pop(tid, None)
 
@@ -274,7 +312,8 @@ class Recognizer:
         self._merge_duplicates()
         cur = self.tracker.boxes()
         if len(cur) == 0:
-            return Detections(np.zeros((0, 4), np.float32), data={"age": np.zeros(0, np.int64)})
+            return Detections(np.zeros((0, 4), np.float32), data={"age": np.zeros(0, np.int64),
+                                                                  "confirmed": np.zeros(0, bool)})
         states, flashing, conf, ages = [], [], [], []
         seen = cur.score >= self.cfg.min_track_confidence
         if self.classifier is not None:
@@ -291,9 +330,10 @@ class Recognizer:
             st, fl, c = self.filters[tid].update(t, probs, float(tconf))
             states.append(int(st)); flashing.append(fl); conf.append(c)
             ages.append(index - self.first_frame.get(tid, index))
+        confirmed = np.array([int(t) not in self.unconfirmed for t in cur.track_id], bool)
         return Detections(cur.xyxy, score=np.asarray(conf, np.float32), state=np.asarray(states, np.int8),
                           track_id=cur.track_id, flashing=np.asarray(flashing, bool),
-                          data={"age": np.asarray(ages, np.int64)})
+                          data={"age": np.asarray(ages, np.int64), "confirmed": confirmed})
 
 
 def _usable(box: np.ndarray) -> bool:
@@ -311,4 +351,4 @@ def detector_only_output(dets: Detections, frame: np.ndarray, config: PipelineCo
                          None if clf is None else clf[i])
         states.append(int((LightState.RED, LightState.YELLOW, LightState.GREEN, LightState.OFF)[int(np.argmax(p))]))
     return Detections(dets.xyxy, score=dets.score, state=np.asarray(states, np.int8),
-                      data={"age": np.zeros(len(dets), np.int64)})
+                      data={"age": np.zeros(len(dets), np.int64), "confirmed": np.zeros(len(dets), bool)})

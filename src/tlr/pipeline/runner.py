@@ -31,6 +31,7 @@ from tlr.errors import TlrError
 from tlr.io.sources import FrameSource
 from tlr.pipeline.config import PipelineConfig
 from tlr.pipeline.recognizer import Recognizer, detector_only_output
+from tlr.pipeline.scene_cut import SceneCutDetector
 from tlr.tracking.icft import warm_up
 from tlr.types import Detections
 
@@ -71,6 +72,7 @@ class RunSummary:
     wall_s: float = 0.0
     truncated: bool = False
     scene_cuts: int = 0
+    jump_frames: list[int] = field(default_factory=list)   # frames a jump started a new scene on
     times: dict[str, ThreadTime] = field(default_factory=lambda: {k: ThreadTime() for k in ("reading", "detection", "tracking")})
 
     @property
@@ -81,7 +83,7 @@ class RunSummary:
         return {"mode": self.mode, "frames_read": self.frames_read, "frames_processed": self.frames_processed,
                 "frames_dropped": self.frames_read - self.frames_processed, "detections_run": self.detections,
                 "wall_s": round(self.wall_s, 3), "fps": round(self.fps, 2), "truncated": self.truncated,
-                "scene_cuts": self.scene_cuts,
+                "scene_cuts": self.scene_cuts, "jump_frames": self.jump_frames,
                 "thread_ms_per_item": {k: round(v.per_item_ms(), 3) for k, v in self.times.items()},
                 "thread_items": {k: v.count for k, v in self.times.items()},
                 "thread_busy_s": {k: round(v.busy_s, 3) for k, v in self.times.items()}}
@@ -275,7 +277,12 @@ class Pipeline:
                             return
                         i, t, frame = item[0], item[1], frame_of(item)
                         t0 = time.perf_counter()
-                        rec.track(i, frame)
+                        jumps = len(rec.jump_frames)
+                        rec.track(i, frame, t)
+                        if len(rec.jump_frames) > jumps:   # a new scene: the detector takes a frame now
+                            with turn:
+                                tracked[0] = gap
+                                turn.notify_all()
                         while True:  # every detection finished so far, in frame order
                             try:
                                 pending.append(det_results.get_nowait())
@@ -306,12 +313,17 @@ class Pipeline:
             results: dict[int, Detections] = {}
             results_cond = threading.Condition()
 
+            continuity = SceneCutDetector(cfg.scene_cut)
+
             def reading():
                 try:
-                    for item in self._timed_frames(source, summary):
-                        if item[0] % every == 0 and not self._put(det_q, item):
+                    for i, t, frame in self._timed_frames(source, summary):
+                        # a frame the tracker cannot follow from the previous one gets a detection of
+                        # its own, so its lights are reported (Recognizer: unconfirmed)
+                        cut, jump = continuity(frame, t) if not self.detector_only else (False, False)
+                        if (i % every == 0 or jump) and not self._put(det_q, (i, t, frame)):
                             return
-                        if not self._put(track_q, item):
+                        if not self._put(track_q, (i, t, frame, (cut, jump))):
                             return
                 finally:
                     self._put(det_q, END)
@@ -348,15 +360,16 @@ class Pipeline:
                         item = self._get(track_q, "tracking thread")
                         if item is END:
                             return
-                        i, t, frame = item
-                        dets = wait_result(i) if i % every == 0 else None
-                        if dets is None and i % every == 0:
+                        i, t, frame, (cut, jump) = item
+                        due = i % every == 0 or jump
+                        dets = wait_result(i) if due else None
+                        if dets is None and due:
                             return  # stopped
                         t0 = time.perf_counter()
                         if self.detector_only:
                             lights = detector_only_output(dets, frame, cfg, self.classifier)
                         else:
-                            rec.track(i, frame)
+                            rec.track(i, frame, t, continuity=(cut, jump))
                             if dets is not None:
                                 rec.apply_detection(i, dets, i, frame)
                             rec.refine(i, frame)
@@ -399,4 +412,5 @@ class Pipeline:
             raise self.errors[0]
         summary.truncated = bool(getattr(source, "truncated", False))
         summary.scene_cuts = rec.scene_cuts
+        summary.jump_frames = list(rec.jump_frames)
         return summary

@@ -6,6 +6,12 @@ detections miss them. A cut is a frame whose 32x18 grey thumbnail both correlate
 previous processed frame's (so it is not a change of exposure, which keeps the correlation) and
 differs from it by many grey levels on average (so it is not a dark night scene whose few bright
 spots moved, which changes little).
+
+A *jump* is the wider case: frames too far apart or too different to track from one to the
+next (frames a second apart, a source of a few frames per second, a gap in the time stamps). A
+cut is a jump. On a jump every target ends, and the frame's own confident detections are
+reported as lights not yet confirmed (``Recognizer``), so the recogniser is never blinder than its
+detector.
 """
 
 from __future__ import annotations
@@ -27,9 +33,14 @@ class SceneCutConfig:
                                    # of every drive here >= 0.84 up to four frames apart; the cut in udacity_site 0.51)
     min_change: float = 20.0       # ... and differing by more than this many grey levels on average
                                    # (measured: <= 11.4 up to four frames apart; the udacity_site cut 56.5)
+    jump_correlation: float = 0.85 # a jump (too different to track): thumbnails correlating less than this ...
+    jump_change: float = 8.0       # ... and differing by more than this (measured, docs/pipeline.md: udacity_site
+                                   # 1 of 609 consecutive frames, its cut; the 1-2 s apart Tuebingen frames 55 of 60)
+    max_gap_s: float = 0.5         # ... or more than this many seconds after the previous frame (0: no limit)
 
     def validate(self) -> None:
-        require(self, max_correlation="-1..1", min_change=">=0")
+        require(self, max_correlation="-1..1", min_change=">=0", jump_correlation="-1..1", jump_change=">=0",
+                max_gap_s=">=0")
 
 
 def thumbnail(frame: np.ndarray) -> np.ndarray:
@@ -42,20 +53,27 @@ def thumbnail(frame: np.ndarray) -> np.ndarray:
 
 
 class SceneCutDetector:
+    """``detector(frame, t) -> (cut, jump)`` against the previous frame it was given (never on
+    the first)."""
+
     def __init__(self, config: SceneCutConfig = SceneCutConfig()):
         self.cfg = config
         self._prev: np.ndarray | None = None
+        self._prev_t: float | None = None
 
-    def __call__(self, frame: np.ndarray) -> bool:
-        """True when ``frame`` starts a new scene (never for the first frame)."""
+    def __call__(self, frame: np.ndarray, t: float | None = None) -> tuple[bool, bool]:
         if not self.cfg.enabled:
-            return False
-        t = thumbnail(frame)
-        prev, self._prev = self._prev, t
+            return False, False
+        thumb = thumbnail(frame)
+        prev, self._prev = self._prev, thumb
+        prev_t, self._prev_t = self._prev_t, t
         if prev is None:
-            return False
-        change = float(np.abs(t - prev).mean())
-        a, b = prev - prev.mean(), t - t.mean()
+            return False, False
+        change = float(np.abs(thumb - prev).mean())
+        a, b = prev - prev.mean(), thumb - thumb.mean()
         norm = float(np.linalg.norm(a) * np.linalg.norm(b))
         corr = float(a @ b) / norm if norm > 0 else 0.0
-        return corr < self.cfg.max_correlation and change > self.cfg.min_change
+        cut = corr < self.cfg.max_correlation and change > self.cfg.min_change
+        gap = (self.cfg.max_gap_s > 0 and t is not None and prev_t is not None and t - prev_t > self.cfg.max_gap_s)
+        jump = cut or gap or (corr < self.cfg.jump_correlation and change > self.cfg.jump_change)
+        return cut, jump

@@ -77,6 +77,11 @@ class InterFrameBuffer:
         self._seen.add(track_id)
         self._misses[track_id] = 0
 
+    def provisional(self, track_id: int) -> None:
+        """A target started from one detection, without confirmation (after a jump): the next
+        detection round that misses it ends it, as it would have dropped a candidate."""
+        self._misses[track_id] = self.cfg.max_misses - 1
+
     def step(self, detections: np.ndarray, scores: np.ndarray, tracks: dict[int, np.ndarray],
              frame_index: int = 0) -> BufferDecision:
         """One detection round: ``detections`` (N, 4) computed on frame ``frame_index``,
