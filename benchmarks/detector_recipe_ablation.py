@@ -6,9 +6,9 @@ detector shipped before it (v1) for the same steps, seed and schedule, and is sc
     python benchmarks/detector_recipe_ablation.py --steps 1200          # about 12 min a variant here
 
 Variants: ``control`` (v1's own recipe: configs/detector_stage3.yaml's data settings), ``all``
-(configs/detector_general.yaml), and ``all`` without each group in turn: ``-sizes``
-(light_heights, background_scale), ``-photometric`` (white balance, gamma, saturation, haze,
-vignette, JPEG), ``-aspect``, ``-paste``. A variant whose results exist is skipped (re-run safe).
+(configs/detector_general.yaml), and ``all`` without each group in turn: ``no_sizes``
+(light_heights, background_scale), ``no_photometric`` (white balance, gamma, saturation, haze,
+vignette, JPEG), ``no_aspect``, ``no_paste``. A variant whose results exist is skipped (re-run safe).
 Writes benchmarks/results/detector_recipe_ablation.{json,md}.
 """
 
@@ -29,10 +29,10 @@ OFF = {
                 "gamma": 0.0, "saturation": 0.0, "haze": 0.0, "vignette": 0.0, "jpeg": 0.0, "paste_lights": 0.0,
                 "scale_jitter": [0.6, 2.0]},
     "all": {},
-    "-sizes": {"light_heights": None, "background_scale": None, "scale_jitter": [0.6, 2.0]},
-    "-photometric": {"white_balance": 0.0, "gamma": 0.0, "saturation": 0.0, "haze": 0.0, "vignette": 0.0, "jpeg": 0.0},
-    "-aspect": {"aspect_jitter": 0.0},
-    "-paste": {"paste_lights": 0.0},
+    "no_sizes": {"light_heights": None, "background_scale": None, "scale_jitter": [0.6, 2.0]},
+    "no_photometric": {"white_balance": 0.0, "gamma": 0.0, "saturation": 0.0, "haze": 0.0, "vignette": 0.0, "jpeg": 0.0},
+    "no_aspect": {"aspect_jitter": 0.0},
+    "no_paste": {"paste_lights": 0.0},
 }
 
 
@@ -61,7 +61,7 @@ def main() -> None:
         if key in results:
             print(f"{key}: done before, skipped")
             continue
-        folder = ROOT / args.out / name.replace("-", "no_")
+        folder = ROOT / args.out / name
         folder.mkdir(parents=True, exist_ok=True)
         cfg = json.loads(json.dumps(base))
         cfg["data"].update(OFF[name])
@@ -84,7 +84,7 @@ def main() -> None:
                 (folder / sub).symlink_to(shared / sub, target_is_directory=True)
         run([py, "-m", "tlr.cli", "export", str(folder / "last.pt"), "--out", str(folder / "model.onnx"),
              "--score-threshold", "0.5"], log)
-        tag = f"ablation_{name.replace('-', 'no_')}_{args.steps}"
+        tag = f"ablation_{name}_{args.steps}"
         run([py, str(ROOT / "benchmarks" / "cross_domain.py"), "--model", str(folder / "model.onnx"), "--name", tag], log)
         cd = json.loads((ROOT / "benchmarks" / "results" / f"cross_domain_{tag}.json").read_text())
         sets = {r["set"]: r for r in cd["sets"]}

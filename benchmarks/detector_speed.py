@@ -49,6 +49,8 @@ def main() -> None:
     ap.add_argument("--int8", default=str(ROOT / "runs" / "soup34" / "detector_int8.onnx"))
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--repeat", type=int, default=50)
+    ap.add_argument("--pyramid", type=float, nargs="+", help="also time OpenVINO bf16 with these pyramid scales")
+    ap.add_argument("--name", default="", help="results file suffix (detector_speed_NAME.md)")
     args = ap.parse_args()
     x = frame()
     rows = []
@@ -61,10 +63,14 @@ def main() -> None:
                                     ("OpenVINO INT8", args.int8, "openvino-fp32")):
             if not Path(path).exists():
                 continue
-            det = DetectorRuntime(path, backend=backend, threads=threads)
-            r = timeit(det, x, 5, args.repeat)
-            rows.append({"backend": name, "resolved": det.backend, "threads": threads, **r})
-            print(f"{name:20s} threads {threads}: {r['median_ms']:.1f} ms ({r['fps']:.0f} FPS)", flush=True)
+            variants = [(name, ())]
+            if args.pyramid and name == "OpenVINO bf16":
+                variants.append((f"OpenVINO bf16 + pyramid {' '.join(map(str, args.pyramid))}", tuple(args.pyramid)))
+            for label, pyramid in variants:
+                det = DetectorRuntime(path, backend=backend, threads=threads, pyramid=pyramid)
+                r = timeit(det, x, 5, args.repeat)
+                rows.append({"backend": label, "resolved": det.backend, "threads": threads, **r})
+                print(f"{label:20s} threads {threads}: {r['median_ms']:.1f} ms ({r['fps']:.0f} FPS)", flush=True)
         if Path(args.checkpoint).exists():
             import torch
             from tlr.detector.export import load_checkpoint
@@ -88,14 +94,16 @@ def main() -> None:
              f"Model: `{Path(args.model).name}`, network input {meta['tlr_input_size'][0]}x{meta['tlr_input_size'][1]}, "
              f"width {meta['tlr_config']['model']['width']}, variant {meta['tlr_config']['model']['variant']}",
              "Timed: the whole detect call on one 1280x720 BGR frame (letterbox, inference, numpy decode, NMS); "
-             f"median of {args.repeat} runs after warm-up.", "Command: `python benchmarks/detector_speed.py`", "",
+             f"median of {args.repeat} runs after warm-up.", "Command: `python benchmarks/detector_speed.py "
+             + " ".join(sys.argv[1:]) + "`", "",
              "| backend | threads | median ms | p90 ms | FPS |", "|---|---|---|---|---|"]
     lines += [f"| {r['backend']} | {r['threads']} | {r['median_ms']:.1f} | {r['p90_ms']:.1f} | {r['fps']:.0f} |" for r in rows]
     out = ROOT / "benchmarks" / "results"
     out.mkdir(parents=True, exist_ok=True)
-    (out / "detector_speed.md").write_text("\n".join(lines) + "\n")
-    (out / "detector_speed.json").write_text(json.dumps({"machine": describe(), "rows": rows}, indent=1))
-    print(f"wrote {out / 'detector_speed.md'}")
+    stem = "detector_speed" + (f"_{args.name}" if args.name else "")
+    (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
+    (out / f"{stem}.json").write_text(json.dumps({"machine": describe(), "rows": rows}, indent=1))
+    print(f"wrote {out / (stem + '.md')}")
 
 
 if __name__ == "__main__":

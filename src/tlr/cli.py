@@ -206,7 +206,18 @@ def cmd_export(args) -> int:
         from tlr.detector.export import export_onnx, quantize_int8
     except ImportError as e:
         raise TlrError(f"export needs torch and onnx: pip install torch==2.13.0 'tlr[train]' ({e.name} is missing)") from None
-    report = export_onnx(args.checkpoint, args.out, input_size=args.input_size, score_threshold=args.score_threshold)
+    if Path(args.checkpoint).suffix == ".onnx":   # an exported model: new run-time options, same weights
+        from tlr.detector.export import set_run_time_options
+
+        if args.int8 or args.input_size:
+            raise TlrError("an .onnx input takes only --score-threshold and --pyramid (export its checkpoint for the rest)")
+        detect = set_run_time_options(args.checkpoint, args.out, score_threshold=args.score_threshold,
+                                      pyramid=args.pyramid)
+        print(f"wrote {args.out} (weights of {args.checkpoint}; score >= {detect.get('score_threshold')}, "
+              f"pyramid {detect.get('pyramid', [])})")
+        return 0
+    report = export_onnx(args.checkpoint, args.out, input_size=args.input_size, score_threshold=args.score_threshold,
+                         pyramid=args.pyramid)
     print(f"wrote {args.out} (ONNX vs PyTorch max abs diff {report['max_abs_diff']:.2e})")
     if args.int8:
         from tlr.datasets import filter_split, read_dataset
@@ -540,11 +551,14 @@ def build_parser() -> argparse.ArgumentParser:
     q.set_defaults(func=cmd_train_classifier)
 
     q = sub.add_parser("export", help="checkpoint -> ONNX with metadata (needs the [train] extra)")
-    q.add_argument("checkpoint")
+    q.add_argument("checkpoint", help="a training checkpoint (.pt), or an exported .onnx to re-set its "
+                   "operating point / pyramid without touching its weights")
     q.add_argument("--out", required=True, help="ONNX file to write")
     q.add_argument("--int8", help="also write a statically quantised INT8 model here")
     q.add_argument("--input-size", type=_size, help="WIDTHxHEIGHT network input (default: the trained one)")
-    q.add_argument("--score-threshold", type=float, help="operating point stored in the model (default: the config's)")
+    q.add_argument("--score-threshold", type=_unit, help="operating point stored in the model (default: the config's)")
+    q.add_argument("--pyramid", type=float, nargs="*", metavar="SCALE",
+                   help="run-time pyramid scales stored in the model, e.g. 0.375 (default: the config's)")
     q.add_argument("--calibration", nargs="+", default=["../shared/data/dtld/labels.csv"],
                    help="label files whose train images calibrate INT8")
     q.add_argument("--calibration-images", type=int, default=64)

@@ -128,3 +128,23 @@ def test_pyramid_adds_only_large_lights_from_its_coarse_level(backend):
     assert len(found) and iou_matrix(box[None], found.xyxy).max() >= 0.5, (box, found.xyxy, found.score)
     with pytest.raises(TlrError, match="pyramid"):
         DetectorRuntime(backend=backend, pyramid=(1.5,))
+
+
+def test_an_exported_model_takes_a_new_operating_point_and_pyramid_with_the_same_weights(tmp_path):
+    onnx = pytest.importorskip("onnx")
+    pytest.importorskip("torch")
+    import subprocess
+    import sys
+
+    out = tmp_path / "m.onnx"
+    r = subprocess.run([sys.executable, "-m", "tlr.cli", "export", str(DEFAULT_MODEL), "--out", str(out),
+                        "--pyramid", "0.4", "--score-threshold", "0.6"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    det = DetectorRuntime(out, threads=1)
+    assert det.pyramid == (0.4,) and det.score_threshold == 0.6
+    a, b = onnx.load(str(DEFAULT_MODEL)), onnx.load(str(out))
+    assert [i.raw_data for i in a.graph.initializer] == [i.raw_data for i in b.graph.initializer]
+    (tmp_path / "junk.onnx").write_bytes(b"junk")
+    r = subprocess.run([sys.executable, "-m", "tlr.cli", "export", str(tmp_path / "junk.onnx"), "--out",
+                        str(tmp_path / "x.onnx"), "--pyramid", "0.4"], capture_output=True, text=True)
+    assert r.returncode == 2 and "not a loadable ONNX" in r.stderr and not (tmp_path / "x.onnx").exists()

@@ -37,6 +37,9 @@ scene_cut:                 # a frame showing another place (video cut, camera re
   enabled: true
   max_correlation: 0.7     # 32x18 grey thumbnails correlating less than this with the previous frame's ...
   min_change: 20.0         # ... and differing by more grey levels than this on average
+  jump_correlation: 0.85   # a jump (too different to track; a cut is one too): correlating less than this ...
+  jump_change: 8.0         # ... and differing by more than this; on a jump the frame's detections are reported
+  max_gap_s: 0.5           # ... or more than this many seconds after the previous frame (0: no limit)
 colour:
   hue_weight: 0.25         # cue exponents, measured in benchmarks/results/colour_cues.md
   position_weight: 0.0

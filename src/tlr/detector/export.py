@@ -31,7 +31,8 @@ def load_checkpoint(path: str | Path) -> tuple[Detector, DetectorExperiment, dic
 
 
 def export_onnx(checkpoint: str | Path, out: str | Path, *, check: bool = True, opset: int = 17,
-                input_size: tuple[int, int] | None = None, score_threshold: float | None = None) -> dict:
+                input_size: tuple[int, int] | None = None, score_threshold: float | None = None,
+                pyramid: tuple[float, ...] | None = None) -> dict:
     """Export the EMA weights to ONNX, write metadata, and check that ONNX Runtime reproduces
     PyTorch's outputs on a random and a real-looking input. ``input_size`` (w, h) overrides the
     trained input size (the network is fully convolutional). Batch, height and width are dynamic
@@ -48,6 +49,8 @@ def export_onnx(checkpoint: str | Path, out: str | Path, *, check: bool = True, 
         exp.model.resolved()
     if score_threshold is not None:  # the operating point stored in the model's metadata
         exp = dataclasses.replace(exp, detect=dataclasses.replace(exp.detect, score_threshold=score_threshold))
+    if pyramid is not None:          # the run-time pyramid stored in the model's metadata
+        exp = dataclasses.replace(exp, detect=dataclasses.replace(exp.detect, pyramid=tuple(pyramid)))
     m = exp.model
     x = torch.rand(1, 3, m.input_height, m.input_width)
     names = [f"stride{s}" for s in model.strides]
@@ -145,3 +148,32 @@ def read_metadata(path: Path) -> dict:
 
     proto = onnx.load(str(path), load_external_data=False)
     return {p.key: json.loads(p.value) for p in proto.metadata_props}
+
+
+def set_run_time_options(model: str | Path, out: str | Path, *, score_threshold: float | None = None,
+                         pyramid: tuple[float, ...] | None = None) -> dict:
+    """Copy an exported model with its run-time options (``detect.score_threshold``,
+    ``detect.pyramid``) rewritten in its metadata; the network and its weights are untouched
+    (byte for byte), so what was measured of it still holds. Returns the new ``detect`` section."""
+    import onnx
+
+    from tlr.io.models import read_tlr_onnx
+
+    read_tlr_onnx(Path(model), FORMAT, "a tlr detector", "tlr export")   # one-line refusal of a foreign file
+    proto = onnx.load(str(model))
+    props = {p.key: p for p in proto.metadata_props}
+    cfg = json.loads(props["tlr_config"].value)
+    detect = cfg.setdefault("detect", {})
+    if score_threshold is not None:
+        if not 0 <= score_threshold <= 1:
+            raise TlrError(f"score threshold must be in [0, 1], got {score_threshold}")
+        detect["score_threshold"] = float(score_threshold)
+    if pyramid is not None:
+        if any(not 0.1 <= p < 1 for p in pyramid):
+            raise TlrError(f"pyramid scales must be in [0.1, 1), got {list(pyramid)}")
+        detect["pyramid"] = [float(p) for p in pyramid]
+    props["tlr_config"].value = json.dumps(cfg)
+    with atomic_path(Path(out)) as tmp:
+        onnx.save(proto, str(tmp))
+    return detect
+
