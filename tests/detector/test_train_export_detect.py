@@ -78,8 +78,11 @@ def test_wrong_model_files(trained, tmp_path):
     for model in (tmp_path / "missing.onnx", tmp_path / "bad.onnx"):
         r = tlr("detect", str(trained / "val" / "frames"), "--out", str(tmp_path / "o"), "--model", str(model))
         assert r.returncode == 2 and r.stderr.startswith("tlr: error:") and r.stderr.count("\n") == 1
-    r = tlr("export", str(tmp_path / "bad.onnx"), "--out", str(tmp_path / "x.onnx"))
-    assert r.returncode == 2 and "checkpoint" in r.stderr
+    (tmp_path / "bad.pt").write_bytes(b"garbage")
+    r = tlr("export", str(tmp_path / "bad.pt"), "--out", str(tmp_path / "x.onnx"))
+    assert r.returncode == 2 and "checkpoint" in r.stderr and r.stderr.count("\n") == 1
+    r = tlr("export", str(tmp_path / "bad.onnx"), "--out", str(tmp_path / "x.onnx"))   # an export to re-set: refused
+    assert r.returncode == 2 and "not a loadable ONNX" in r.stderr and r.stderr.count("\n") == 1
 
 
 def test_runtime_never_imports_torch(trained, tmp_path):

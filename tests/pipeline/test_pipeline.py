@@ -211,3 +211,45 @@ def test_a_jump_ends_tracks_but_continuous_frames_confirm_them(synth_clip):
     results, summary = collect(Pipeline(cfg, OracleDetector(samples)), FolderSource(folder / "frames"))
     assert summary.jump_frames == []
     assert all(r.lights.data["confirmed"].all() for r in results)
+
+
+class LitOnlyDetector(OracleDetector):
+    """The oracle, blind to dark heads: it never returns a box in a flashing light's dark phase
+    (real detectors often miss a dark head)."""
+
+    def __call__(self, frame):
+        d = super().__call__(frame)
+        probs = d.data["class_probs"]
+        return d[probs.argmax(1) != 3] if len(d) else d
+
+
+def test_flashing_light_seen_only_when_lit_keeps_one_id_and_is_reported_flashing(flashing_clip):
+    from tlr.boxes import iou_matrix
+
+    folder, samples = flashing_clip
+    cfg = PipelineConfig(classifier=ClassifierRunConfig(enabled=False))
+    out, _ = collect(Pipeline(cfg, LitOnlyDetector(samples)), FolderSource(folder / "frames"))
+    # the light followed longest: its ground-truth track, and the output ids that cover it
+    tracks: dict[int, list[int]] = {}
+    for k, s in enumerate(samples):
+        for b, tid in zip(s.boxes, s.track_ids):
+            tracks.setdefault(int(tid), []).append(k)
+    longest = max(tracks, key=lambda t: len(tracks[t]))
+    ids, flashing, states = set(), [], []
+    first = None
+    for k in tracks[longest]:
+        s, r = samples[k], out[k]
+        gt = s.boxes[[int(t) == longest for t in s.track_ids]]
+        if len(r.lights) == 0:
+            continue
+        j = int(iou_matrix(gt, r.lights.xyxy)[0].argmax())
+        if iou_matrix(gt, r.lights.xyxy)[0, j] < 0.3:
+            continue
+        ids.add(int(r.lights.track_id[j]))
+        first = r.t if first is None else first
+        if r.t - first > 2.0:   # after two cycles
+            flashing.append(bool(r.lights.flashing[j]))
+            states.append(LightState(int(r.lights.state[j])))
+    assert len(ids) == 1, ids
+    assert flashing and np.mean(flashing) >= 0.9, np.mean(flashing)
+    assert LightState.GREEN not in states

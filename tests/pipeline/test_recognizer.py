@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from tlr.errors import TlrError
-from tlr.pipeline.config import PipelineConfig, RoiConfig
+from tlr.pipeline.config import LostConfig, PipelineConfig, RoiConfig
 from tlr.pipeline.recognizer import Recognizer
 from tlr.types import Detections, LightState
 
@@ -335,3 +335,58 @@ def test_classifier_every_second_frame_halves_its_calls_and_keeps_its_reading():
     assert LightState(int(outs[-1].state[0])) == LightState.GREEN
     with pytest.raises(TlrError, match="classifier.every"):
         Recognizer(PipelineConfig(classifier=ClassifierRunConfig(every=0)))
+
+
+def _run(rec: Recognizer, frames, dets_at, every: int = 3):
+    """Every-frame schedule by hand: detections (``dets_at(i)``) on every ``every``-th frame."""
+    outs = []
+    for i, f in enumerate(frames):
+        rec.track(i, f, i / 30)
+        if i % every == 0:
+            rec.apply_detection(i, dets_at(i), i, f)
+        outs.append(rec.output(i, i / 30, f))
+    return outs
+
+
+def test_a_light_hidden_for_a_second_returns_with_its_old_id():
+    frames = [frame_with_light(150)] * 120
+    empty = Detections(np.zeros((0, 4), np.float32), data={"class_probs": np.zeros((0, 4), np.float32)})
+    hidden = range(30, 60)                               # 1 s without a detection: the buffer ends it
+    rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)))
+    outs = _run(rec, frames, lambda i: empty if i in hidden else det(150))
+    before = {int(t) for o in outs[10:25] for t in o.track_id}
+    gone = [len(o) for o in outs[45:60]]
+    after = {int(t) for o in outs[70:] for t in o.track_id}
+    assert len(before) == 1 and 0 in gone and after == before and rec.resumed == 1
+    # without the lost memory the light comes back as another id
+    rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False), lost=LostConfig(enabled=False)))
+    outs = _run(rec, frames, lambda i: empty if i in hidden else det(150))
+    assert {int(t) for o in outs[70:] for t in o.track_id} != before
+
+
+def test_a_light_elsewhere_does_not_take_a_lost_lights_id():
+    rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)))
+    frames = [frame_with_light(60)] * 30 + [frame_with_light(240)] * 40
+    outs = _run(rec, frames, lambda i: det(60) if i < 30 else det(240))
+    first = {int(t) for o in outs[10:25] for t in o.track_id}
+    later = {int(t) for o in outs[50:] for t in o.track_id}
+    assert first and later and not first & later and rec.resumed == 0
+
+
+def test_the_lost_memory_is_bounded():
+    """Many short-lived lights over a long run: the memory never holds more than max_targets, and
+    nothing older than max_age_s."""
+    rng = np.random.default_rng(3)
+    cfg = PipelineConfig(seed=0, roi=RoiConfig(enabled=False), lost=LostConfig(max_targets=8, max_age_s=1.0))
+    rec = Recognizer(cfg)
+    xs = rng.integers(20, 290, 60)
+    frames = [frame_with_light(int(x)) for x in xs for _ in range(9)]   # each light 9 frames, then the next
+    sizes = []
+
+    def dets_at(i):
+        sizes.append(len(rec.lost))
+        return det(int(xs[i // 9]))
+
+    outs = _run(rec, frames, dets_at, every=3)
+    assert len(outs) == len(frames) and max(sizes) <= 8 and len(rec.lost) <= 8
+    assert all(rec._t - lost.t <= 1.0 for lost in rec.lost.values())

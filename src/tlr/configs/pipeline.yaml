@@ -40,6 +40,14 @@ scene_cut:                 # a frame showing another place (video cut, camera re
   jump_correlation: 0.85   # a jump (too different to track; a cut is one too): correlating less than this ...
   jump_change: 8.0         # ... and differing by more than this; on a jump the frame's detections are reported
   max_gap_s: 0.5           # ... or more than this many seconds after the previous frame (0: no limit)
+lost:                      # a target the buffer ends is remembered; a new one that matches it resumes its id
+  enabled: true
+  max_age_s: 2.0           # forgotten this long after it ended
+  max_targets: 64          # at most this many remembered
+  match_distance: 1.0      # centre within this many box heights of where it was heading ...
+  max_size_ratio: 1.5      # ... heights within this factor ...
+  min_similarity: 0.6      # ... and texture (LBP, Bhattacharyya) at least this alike ...
+  texture_min_px: 12.0     # ... for lights this tall or taller (smaller: place and size decide)
 colour:
   hue_weight: 0.25         # cue exponents, measured in benchmarks/results/colour_cues.md
   position_weight: 0.0

@@ -93,6 +93,27 @@ class RoiConfig:
 
 
 @dataclass(frozen=True)
+class LostConfig:
+    """Lost, not forgotten (ours; ByteTrack and DeepSORT keep identities across gaps alike): a
+    target the buffer ends is remembered for a while; a new target that starts where a lost one
+    was heading, of its size and texture, resumes it: its id, state history and flashing evidence,
+    with the gap counted as dark (a lamp that went dark is what loses a traffic light's track)."""
+
+    enabled: bool = True
+    max_age_s: float = 2.0            # a lost target is forgotten this long after it ended
+    max_targets: int = 64             # at most this many remembered (the oldest forgotten first)
+    match_distance: float = 1.0       # centre within this many box heights of where it was heading
+    max_size_ratio: float = 1.5       # heights within this factor
+    min_similarity: float = 0.6       # texture (LBP histograms, Bhattacharyya, 0..1) at least this alike ...
+    texture_min_px: float = 12.0      # ... for lights at least this tall (a smaller one's LBP is noise: a 6 px
+                                      # light resumed at 0.58 in the flashing test; place and size decide)
+
+    def validate(self) -> None:
+        require(self, max_age_s=">=0", max_targets=">=0", match_distance=">0", max_size_ratio=">=1",
+                min_similarity="0..1", texture_min_px=">=0")
+
+
+@dataclass(frozen=True)
 class PipelineConfig:
     detector: DetectorRunConfig = field(default_factory=DetectorRunConfig)
     classifier: ClassifierRunConfig = field(default_factory=ClassifierRunConfig)
@@ -101,6 +122,7 @@ class PipelineConfig:
     mser: MserConfig = field(default_factory=MserConfig)
     roi: RoiConfig = field(default_factory=RoiConfig)
     scene_cut: SceneCutConfig = field(default_factory=SceneCutConfig)   # a cut ends every target
+    lost: LostConfig = field(default_factory=LostConfig)
     colour: ColourConfig = field(default_factory=ColourConfig)
     state: StateConfig = field(default_factory=StateConfig)
     detect_every: int = 3             # every-frame mode: detect on every n-th frame, track all

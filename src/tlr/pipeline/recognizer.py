@@ -22,6 +22,7 @@ IoU >= ``duplicate_iou``, the less confident one ends.
 from __future__ import annotations
 
 from collections import OrderedDict
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -37,6 +38,20 @@ from tlr.tracking.tracker import MultiTracker
 from tlr.types import Detections, LightState
 
 HISTORY_FRAMES = 120
+
+
+@dataclass
+class LostTarget:
+    """A target the buffer ended: its last box and motion (pixels a frame) on frame ``index`` at
+    ``t`` seconds, its texture (LBP histograms) and its state filter."""
+
+    box: np.ndarray
+    velocity: np.ndarray
+    index: int
+    t: float
+    texture: np.ndarray | None
+    filter: LightStateFilter
+    first_frame: int
 
 
 class Recognizer:
@@ -76,13 +91,18 @@ class Recognizer:
         self.jump_frames: list[int] = []        # frames a jump started a new scene on (cuts included)
         self._after_jump = False                # the next detection starts its boxes unconfirmed
         self.unconfirmed: set[int] = set()      # targets started so, not yet found again
+        self.lost: OrderedDict[int, LostTarget] = OrderedDict()   # ended by the buffer, may resume
+        self.resumed = 0                        # targets resumed from the lost memory so far
+        self._t = 0.0                           # the current frame's time, seconds
 
     def track(self, index: int, frame: np.ndarray, t: float | None = None,
               continuity: tuple[bool, bool] | None = None) -> None:
         """Step 1: propagate every target into frame ``index`` at ``t`` seconds (after a jump: end
         them all). ``continuity``: (cut, jump) against the previous frame when the caller measured
         it (the reading thread does, to schedule a detection on a jump); else measured here."""
+        self._t = index / 30.0 if t is None else float(t)
         cut, jump = self._scene_cut(frame, t) if continuity is None else continuity
+        self._forget_lost(index, everything=jump)
         if jump:   # never on the first frame
             self.scene_start = index
             self.scene_cuts += int(cut)
@@ -146,7 +166,7 @@ class Recognizer:
             if probs is not None:
                 self.det_probs[tid] = probs[di]
         for tid in decision.gone:
-            self._drop(tid)
+            self._drop(tid, lost=True)
         for di, (prev_box, prev_frame) in zip(decision.new, decision.new_from):
             box = dets.xyxy[di]
             if self.cfg.mser.enabled:
@@ -269,12 +289,81 @@ class Recognizer:
 
     def _start(self, seen: np.ndarray, box: np.ndarray, at: np.ndarray, v: np.ndarray, probs, index: int) -> int:
         tid = self.tracker.add(seen, box, at=at, velocity=(float(v[0]), float(v[1])))
+        old = self._match_lost(tid, at, index)
+        if old is not None:   # a lost target seen again: its id, history and flashing evidence
+            lost = self.lost.pop(old)
+            self.tracker.remove(tid)
+            tid = self.tracker.add(seen, box, track_id=old, at=at, velocity=(float(v[0]), float(v[1])))
+            lost.filter.note_dark(lost.t, self._t - 1e-3)
+            self.filters[tid], self.first_frame[tid] = lost.filter, lost.first_frame
+            self.resumed += 1
+        else:
+            self.filters[tid] = LightStateFilter(self.cfg.state)
+            self.first_frame[tid] = index
         self.corrected[tid] = index
-        self.filters[tid] = LightStateFilter(self.cfg.state)
-        self.first_frame[tid] = index
         if probs is not None:
             self.det_probs[tid] = probs
         return tid
+
+    # -- lost, not forgotten ---------------------------------------------------------------
+    def _remember_lost(self, tid: int) -> None:
+        """Keep an ending target: where it was and was heading, its texture, its state filter."""
+        lc = self.cfg.lost
+        if not lc.enabled or lc.max_targets == 0 or tid not in self.filters:
+            return
+        # where a detection last put it (between detections, a tracker on a light that went dark drifts)
+        last = self.corrected.get(tid, -1)
+        frames = [k for k in self.history if tid in self.history[k] and k <= last] or \
+            [k for k in self.history if tid in self.history[k]]
+        if not frames:
+            return
+        box = self.history[frames[-1]][tid]
+        v = np.zeros(2, np.float32)
+        if len(frames) >= 2:
+            a, b = frames[max(0, len(frames) - 6)], frames[-1]
+            if b > a:
+                v = (xyxy_to_cxcywh(self.history[b][tid][None])[0, :2]
+                     - xyxy_to_cxcywh(self.history[a][tid][None])[0, :2]) / (b - a)
+        self.lost[tid] = LostTarget(box=np.asarray(box, np.float32).copy(), velocity=v, index=frames[-1],
+                                    t=self._t, texture=self.tracker.template(tid).lbp,
+                                    filter=self.filters[tid], first_frame=self.first_frame.get(tid, self.frame_index))
+        while len(self.lost) > lc.max_targets:
+            self.lost.popitem(last=False)
+
+    def _forget_lost(self, index: int, everything: bool = False) -> None:
+        if everything:
+            self.lost.clear()
+            return
+        for tid in [t for t, lost in self.lost.items() if self._t - lost.t > self.cfg.lost.max_age_s]:
+            del self.lost[tid]
+
+    def _match_lost(self, tid: int, box: np.ndarray, index: int) -> int | None:
+        """The lost target the new target ``tid`` at ``box`` is, if any: the nearest to where it was
+        heading, within ``lost.match_distance`` heights, of a similar height and texture."""
+        lc = self.cfg.lost
+        if not lc.enabled or not self.lost:
+            return None
+        c = xyxy_to_cxcywh(np.asarray(box, np.float32)[None])[0]
+        texture = self.tracker.template(tid).lbp
+        best, best_d = None, np.inf
+        for old, lost in self.lost.items():
+            p = xyxy_to_cxcywh(lost.box[None])[0]
+            h = max(float(c[3]), float(p[3]), 2.0)
+            ratio = max(c[3], 1e-3) / max(p[3], 1e-3)
+            if not 1 / lc.max_size_ratio <= ratio <= lc.max_size_ratio:
+                continue
+            # where it was heading, or where it was (a light's own motion in the image is the
+            # camera's, which a second of extrapolation can overshoot)
+            ahead = p[:2] + lost.velocity * (index - lost.index)
+            d = min(float(np.linalg.norm(c[:2] - ahead)), float(np.linalg.norm(c[:2] - p[:2]))) / h
+            if d > lc.match_distance or d >= best_d:
+                continue
+            if texture is not None and lost.texture is not None and min(c[3], p[3]) >= lc.texture_min_px:
+                sim = float(np.sqrt(texture * lost.texture).sum() / np.sqrt(texture.sum() * lost.texture.sum() + 1e-12))
+                if sim < lc.min_similarity:
+                    continue
+            best, best_d = old, d
+        return best
 
     @staticmethod
     def _clip(box: np.ndarray, frame: np.ndarray) -> np.ndarray:
@@ -300,7 +389,10 @@ class Recognizer:
         for tid in ended:
             self._drop(tid)
 
-    def _drop(self, tid: int) -> None:
+    def _drop(self, tid: int, lost: bool = False) -> None:
+        """End a target; ``lost``: the buffer ended it (remembered, may resume)."""
+        if lost:
+            self._remember_lost(tid)
         self.tracker.remove(tid)
         self.unconfirmed.discard(tid)
         for d in (self.filters, self.det_probs, self.clf_probs, self.first_frame, self.corrected):

@@ -116,6 +116,14 @@ class LightStateFilter:
         # (and never as a flashing GREEN: a stale permissive colour is the worst error)
         return lit if lit in (0, 1) else None
 
+    def note_dark(self, t_from: float, t_to: float) -> None:
+        """The light was not followed from ``t_from`` to ``t_to`` and is seen again at the same
+        place: the gap enters the history as dark (its track was lost because the lamps went
+        dark), so a flashing cycle whose dark phases the detector missed is still one history."""
+        if t_to > t_from:
+            self._history.append((t_from, 3))
+            self._history.append((t_to, 3))
+
     # -- the update ----------------------------------------------------------------------
     def update(self, t: float, probs: np.ndarray | None, seen_confidence: float = 1.0
                ) -> tuple[LightState, bool, float]:

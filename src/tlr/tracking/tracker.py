@@ -37,13 +37,16 @@ class MultiTracker:
     def ids(self) -> list[int]:
         return list(self._filters)
 
-    def add(self, frame: np.ndarray, box: np.ndarray, **start) -> int:
-        """Start tracking ``box`` (xyxy) in ``frame``; returns its new id. ``start`` (``at``,
-        ``velocity``) goes to the filter: where its particles start and how they move."""
+    def add(self, frame: np.ndarray, box: np.ndarray, track_id: int | None = None, **start) -> int:
+        """Start tracking ``box`` (xyxy) in ``frame``; returns its id: a new one, or ``track_id``
+        (an id this tracker gave before and no longer follows: a lost target resumed). ``start``
+        (``at``, ``velocity``) goes to the filter: where its particles start and how they move."""
+        if track_id is not None and (track_id in self._filters or not 0 <= track_id < self._next_id):
+            raise TlrError(f"track id {track_id} cannot be resumed (active, or never given)")
         rng = np.random.default_rng(self._seeds.spawn(1)[0])
         f = self._filter_cls(frame, box, config=self.config, rng=rng, **start)
-        tid = self._next_id
-        self._next_id += 1
+        tid = self._next_id if track_id is None else track_id
+        self._next_id = max(self._next_id, tid + 1)
         self._filters[tid] = f
         self._age[tid] = 0
         return tid
@@ -69,6 +72,10 @@ class MultiTracker:
         if track_id not in self._filters:
             raise TlrError(f"no target with track id {track_id}")
         self._filters[track_id].correct(frame, box, at, update_template=update_template)
+
+    def template(self, track_id: int):
+        """The target's appearance template (``ChannelFeatures`` of one window)."""
+        return self._filters[track_id].template
 
     def remove(self, track_id: int) -> None:
         self._filters.pop(track_id, None)
