@@ -207,180 +207,9 @@ class Pipeline:
         rec = Recognizer(cfg, roi_detector=roi, live=self.live, classifier=self.classifier)
         if not self.detector_only:
             warm_up(cfg.tracking)   # compiled kernels ready before any thread's timeout runs
-        every = 1 if self.detector_only else cfg.detect_every
-        pace = (source.fps if self.source_fps is None else self.source_fps) if self.live else 0.0
-
-        if self.live:
-            slot = _Slot()
-            det_results: queue.Queue = queue.Queue()
-            # the detector takes the newest frame once the tracker has processed `gap` frames
-            # since its last one, so the two threads share the cores instead of racing for them
-            gap = cfg.live_detect_every
-            turn = threading.Condition()
-            tracked = [gap]           # frames tracked since the detector last took one
-            tracker_at = [-1]         # the last frame the tracker finished
-            tracking_done = threading.Event()
-
-            def tracker_idle() -> bool:
-                """The tracker has finished the newest frame offered: it waits for the source, and
-                the cores are free for a detection (a source slower than the pipeline)."""
-                return cfg.live_detect_when_idle and tracker_at[0] >= slot.newest()
-
-            # with live_lazy_decode and a pace, the reader offers frames without decoding them (a
-            # folder's are decoded by the thread that takes them, so dropped frames cost nothing);
-            # unpaced, it decodes as fast as it can, which is the pace then
-            lazy = pace > 0 and cfg.live_lazy_decode
-            decoded = summary.times["reading"].add
-
-            def frame_of(item):
-                return item[2].get(decoded) if lazy else item[2]
-
-            def reading():
-                start = time.monotonic()
-                try:
-                    for item in self._timed_frames(source, summary, lazy=lazy):
-                        slot.put(item)
-                        if pace > 0:  # offer frames at the source's rate, as a camera would
-                            wait = start + (item[0] + 1) / pace - time.monotonic()
-                            if wait > 0:
-                                self.stop.wait(wait)
-                finally:
-                    slot.close()
-
-            def detection():
-                last = -1
-                while not self.stop.is_set():
-                    with turn:  # the detector yields the cores until the tracker has moved on
-                        while tracked[0] < gap and not (self.stop.is_set() or tracking_done.is_set() or tracker_idle()):
-                            turn.wait(POLL_S)
-                        tracked[0] = 0
-                    if tracking_done.is_set():
-                        return
-                    item = slot.newer_than(last, self.stop, cfg.timeout_s)
-                    if item is None:
-                        return
-                    i, frame = item[0], frame_of(item)
-                    t0 = time.perf_counter()
-                    dets = self.detector(frame)
-                    summary.times["detection"].add(time.perf_counter() - t0)
-                    summary.detections += 1
-                    det_results.put((i, dets, frame))
-                    last = i
-
-            def tracking():
-                last = -1
-                pending: list = []
-                try:
-                    while not self.stop.is_set():
-                        item = slot.newer_than(last, self.stop, cfg.timeout_s)
-                        if item is None:
-                            return
-                        i, t, frame = item[0], item[1], frame_of(item)
-                        t0 = time.perf_counter()
-                        jumps = len(rec.jump_frames)
-                        rec.track(i, frame, t)
-                        if len(rec.jump_frames) > jumps:   # a new scene: the detector takes a frame now
-                            with turn:
-                                tracked[0] = gap
-                                turn.notify_all()
-                        while True:  # every detection finished so far, in frame order
-                            try:
-                                pending.append(det_results.get_nowait())
-                            except queue.Empty:
-                                break
-                        while pending and pending[0][0] <= i:  # one on a frame still ahead waits for it
-                            k, dets, det_frame = pending.pop(0)
-                            rec.apply_detection(k, dets, i, frame, det_frame)
-                        # all windows when the tracker keeps up; up to max_windows_behind, stalest first, when not
-                        rec.refine(i, frame, budget=cfg.roi.max_windows_behind if slot.newest() > i else None)
-                        lights = rec.output(i, t, frame)
-                        summary.times["tracking"].add(time.perf_counter() - t0)
-                        with turn:
-                            tracked[0] += 1
-                            tracker_at[0] = i
-                            turn.notify_all()
-                        if not self._put(out_q, FrameResult(i, t, lights, frame if self.keep_frames else None)):
-                            return
-                        last = i
-                finally:
-                    tracking_done.set()
-                    self._put(out_q, END)
-
-            threads = [self._guard(reading, "reading"), self._guard(detection, "detection"), self._guard(tracking, "tracking")]
-        else:
-            track_q: queue.Queue = queue.Queue(maxsize=cfg.queue_size)
-            det_q: queue.Queue = queue.Queue(maxsize=cfg.queue_size)
-            results: dict[int, Detections] = {}
-            results_cond = threading.Condition()
-
-            continuity = SceneCutDetector(cfg.scene_cut)
-
-            def reading():
-                try:
-                    for i, t, frame in self._timed_frames(source, summary):
-                        # a frame the tracker cannot follow from the previous one gets a detection of
-                        # its own, so its lights are reported (Recognizer: unconfirmed)
-                        cut, jump = continuity(frame, t) if not self.detector_only else (False, False)
-                        if (i % every == 0 or jump) and not self._put(det_q, (i, t, frame)):
-                            return
-                        if not self._put(track_q, (i, t, frame, (cut, jump))):
-                            return
-                finally:
-                    self._put(det_q, END)
-                    self._put(track_q, END)
-
-            def detection():
-                while not self.stop.is_set():
-                    item = self._get(det_q, "detection thread")
-                    if item is END:
-                        return
-                    i, _, frame = item
-                    t0 = time.perf_counter()
-                    dets = self.detector(frame)
-                    summary.times["detection"].add(time.perf_counter() - t0)
-                    summary.detections += 1
-                    with results_cond:
-                        results[i] = dets
-                        results_cond.notify_all()
-
-            def wait_result(i: int) -> Detections | None:
-                deadline = time.monotonic() + cfg.timeout_s
-                with results_cond:
-                    while i not in results:
-                        if self.stop.is_set():
-                            return None
-                        if time.monotonic() > deadline:
-                            raise TlrError(f"detection of frame {i} did not arrive within {cfg.timeout_s:.0f} s")
-                        results_cond.wait(POLL_S)
-                    return results.pop(i)
-
-            def tracking():
-                try:
-                    while not self.stop.is_set():
-                        item = self._get(track_q, "tracking thread")
-                        if item is END:
-                            return
-                        i, t, frame, (cut, jump) = item
-                        due = i % every == 0 or jump
-                        dets = wait_result(i) if due else None
-                        if dets is None and due:
-                            return  # stopped
-                        t0 = time.perf_counter()
-                        if self.detector_only:
-                            lights = detector_only_output(dets, frame, cfg, self.classifier)
-                        else:
-                            rec.track(i, frame, t, continuity=(cut, jump))
-                            if dets is not None:
-                                rec.apply_detection(i, dets, i, frame)
-                            rec.refine(i, frame)
-                            lights = rec.output(i, t, frame)
-                        summary.times["tracking"].add(time.perf_counter() - t0)
-                        if not self._put(out_q, FrameResult(i, t, lights, frame if self.keep_frames else None)):
-                            return
-                finally:
-                    self._put(out_q, END)
-
-            threads = [self._guard(reading, "reading"), self._guard(detection, "detection"), self._guard(tracking, "tracking")]
+        mode = (_LiveRun if self.live else _EveryFrameRun)(self, source, summary, rec, out_q)
+        threads = [self._guard(mode.reading, "reading"), self._guard(mode.detection, "detection"),
+                   self._guard(mode.tracking, "tracking")]
 
         start = time.perf_counter()
         for th in threads:
@@ -414,3 +243,194 @@ class Pipeline:
         summary.scene_cuts = rec.scene_cuts
         summary.jump_frames = list(rec.jump_frames)
         return summary
+
+
+class _LiveRun:
+    """Live mode's three threads: the reader offers only the newest frame (paced at the source's
+    rate); the detector takes the newest frame once the tracker has processed
+    ``live_detect_every`` frames since its last one (so the two share the cores instead of racing
+    for them), or at once after a jump; the tracker applies each detection, reconciled with the
+    targets' state on the detection's frame, as it arrives."""
+
+    def __init__(self, pipe: Pipeline, source: FrameSource, summary: RunSummary, rec: Recognizer, out_q: queue.Queue):
+        self.pipe, self.source, self.summary, self.rec, self.out_q = pipe, source, summary, rec, out_q
+        cfg = self.cfg = pipe.cfg
+        self.pace = source.fps if pipe.source_fps is None else pipe.source_fps
+        self.slot = _Slot()
+        self.det_results: queue.Queue = queue.Queue()
+        self.gap = cfg.live_detect_every
+        self.turn = threading.Condition()
+        self.tracked = self.gap        # frames tracked since the detector last took one
+        self.tracker_at = -1           # the last frame the tracker finished
+        self.tracking_done = threading.Event()
+        # with live_lazy_decode and a pace, the reader offers frames without decoding them (a
+        # folder's are decoded by the thread that takes them, so dropped frames cost nothing);
+        # unpaced, it decodes as fast as it can, which is the pace then
+        self.lazy = self.pace > 0 and cfg.live_lazy_decode
+
+    def _tracker_idle(self) -> bool:
+        """The tracker has finished the newest frame offered: it waits for the source, and the
+        cores are free for a detection (a source slower than the pipeline)."""
+        return self.cfg.live_detect_when_idle and self.tracker_at >= self.slot.newest()
+
+    def _frame_of(self, item):
+        return item[2].get(self.summary.times["reading"].add) if self.lazy else item[2]
+
+    def reading(self) -> None:
+        start = time.monotonic()
+        stop = self.pipe.stop
+        try:
+            for item in self.pipe._timed_frames(self.source, self.summary, lazy=self.lazy):
+                self.slot.put(item)
+                if self.pace > 0:  # offer frames at the source's rate, as a camera would
+                    wait = start + (item[0] + 1) / self.pace - time.monotonic()
+                    if wait > 0:
+                        stop.wait(wait)
+        finally:
+            self.slot.close()
+
+    def detection(self) -> None:
+        last = -1
+        stop = self.pipe.stop
+        while not stop.is_set():
+            with self.turn:  # the detector yields the cores until the tracker has moved on
+                while self.tracked < self.gap and not (stop.is_set() or self.tracking_done.is_set()
+                                                       or self._tracker_idle()):
+                    self.turn.wait(POLL_S)
+                self.tracked = 0
+            if self.tracking_done.is_set():
+                return
+            item = self.slot.newer_than(last, stop, self.cfg.timeout_s)
+            if item is None:
+                return
+            i, frame = item[0], self._frame_of(item)
+            t0 = time.perf_counter()
+            dets = self.pipe.detector(frame)
+            self.summary.times["detection"].add(time.perf_counter() - t0)
+            self.summary.detections += 1
+            self.det_results.put((i, dets, frame))
+            last = i
+
+    def tracking(self) -> None:
+        last = -1
+        pending: list = []
+        rec, cfg, stop = self.rec, self.cfg, self.pipe.stop
+        try:
+            while not stop.is_set():
+                item = self.slot.newer_than(last, stop, cfg.timeout_s)
+                if item is None:
+                    return
+                i, t, frame = item[0], item[1], self._frame_of(item)
+                t0 = time.perf_counter()
+                jumps = len(rec.jump_frames)
+                rec.track(i, frame, t)
+                if len(rec.jump_frames) > jumps:   # a new scene: the detector takes a frame now
+                    with self.turn:
+                        self.tracked = self.gap
+                        self.turn.notify_all()
+                while True:  # every detection finished so far, in frame order
+                    try:
+                        pending.append(self.det_results.get_nowait())
+                    except queue.Empty:
+                        break
+                while pending and pending[0][0] <= i:  # one on a frame still ahead waits for it
+                    k, dets, det_frame = pending.pop(0)
+                    rec.apply_detection(k, dets, i, frame, det_frame)
+                # all windows when the tracker keeps up; up to max_windows_behind, stalest first, when not
+                rec.refine(i, frame, budget=cfg.roi.max_windows_behind if self.slot.newest() > i else None)
+                lights = rec.output(i, t, frame)
+                self.summary.times["tracking"].add(time.perf_counter() - t0)
+                with self.turn:
+                    self.tracked += 1
+                    self.tracker_at = i
+                    self.turn.notify_all()
+                if not self.pipe._put(self.out_q, FrameResult(i, t, lights, frame if self.pipe.keep_frames else None)):
+                    return
+                last = i
+        finally:
+            self.tracking_done.set()
+            self.pipe._put(self.out_q, END)
+
+
+class _EveryFrameRun:
+    """Every-frame mode's three threads: the reader feeds bounded queues (every frame to the
+    tracker; every ``detect_every``-th frame, and every frame after a jump, to the detector); the
+    detector runs ahead; the tracker waits for the detection of each frame that has one."""
+
+    def __init__(self, pipe: Pipeline, source: FrameSource, summary: RunSummary, rec: Recognizer, out_q: queue.Queue):
+        self.pipe, self.source, self.summary, self.rec, self.out_q = pipe, source, summary, rec, out_q
+        cfg = self.cfg = pipe.cfg
+        self.every = 1 if pipe.detector_only else cfg.detect_every
+        self.track_q: queue.Queue = queue.Queue(maxsize=cfg.queue_size)
+        self.det_q: queue.Queue = queue.Queue(maxsize=cfg.queue_size)
+        self.results: dict[int, Detections] = {}
+        self.results_cond = threading.Condition()
+        self.continuity = SceneCutDetector(cfg.scene_cut)
+
+    def reading(self) -> None:
+        put = self.pipe._put
+        try:
+            for i, t, frame in self.pipe._timed_frames(self.source, self.summary):
+                # a frame the tracker cannot follow from the previous one gets a detection of
+                # its own, so its lights are reported (Recognizer: unconfirmed)
+                cut, jump = self.continuity(frame, t) if not self.pipe.detector_only else (False, False)
+                if (i % self.every == 0 or jump) and not put(self.det_q, (i, t, frame)):
+                    return
+                if not put(self.track_q, (i, t, frame, (cut, jump))):
+                    return
+        finally:
+            put(self.det_q, END)
+            put(self.track_q, END)
+
+    def detection(self) -> None:
+        stop = self.pipe.stop
+        while not stop.is_set():
+            item = self.pipe._get(self.det_q, "detection thread")
+            if item is END:
+                return
+            i, _, frame = item
+            t0 = time.perf_counter()
+            dets = self.pipe.detector(frame)
+            self.summary.times["detection"].add(time.perf_counter() - t0)
+            self.summary.detections += 1
+            with self.results_cond:
+                self.results[i] = dets
+                self.results_cond.notify_all()
+
+    def _wait_result(self, i: int) -> Detections | None:
+        deadline = time.monotonic() + self.cfg.timeout_s
+        with self.results_cond:
+            while i not in self.results:
+                if self.pipe.stop.is_set():
+                    return None
+                if time.monotonic() > deadline:
+                    raise TlrError(f"detection of frame {i} did not arrive within {self.cfg.timeout_s:.0f} s")
+                self.results_cond.wait(POLL_S)
+            return self.results.pop(i)
+
+    def tracking(self) -> None:
+        pipe, rec, cfg = self.pipe, self.rec, self.cfg
+        try:
+            while not pipe.stop.is_set():
+                item = pipe._get(self.track_q, "tracking thread")
+                if item is END:
+                    return
+                i, t, frame, (cut, jump) = item
+                due = i % self.every == 0 or jump
+                dets = self._wait_result(i) if due else None
+                if dets is None and due:
+                    return  # stopped
+                t0 = time.perf_counter()
+                if pipe.detector_only:
+                    lights = detector_only_output(dets, frame, cfg, pipe.classifier)
+                else:
+                    rec.track(i, frame, t, continuity=(cut, jump))
+                    if dets is not None:
+                        rec.apply_detection(i, dets, i, frame)
+                    rec.refine(i, frame)
+                    lights = rec.output(i, t, frame)
+                self.summary.times["tracking"].add(time.perf_counter() - t0)
+                if not pipe._put(self.out_q, FrameResult(i, t, lights, frame if pipe.keep_frames else None)):
+                    return
+        finally:
+            pipe._put(self.out_q, END)
