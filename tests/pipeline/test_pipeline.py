@@ -253,3 +253,19 @@ def test_flashing_light_seen_only_when_lit_keeps_one_id_and_is_reported_flashing
     assert len(ids) == 1, ids
     assert flashing and np.mean(flashing) >= 0.9, np.mean(flashing)
     assert LightState.GREEN not in states
+
+
+def test_identity_metrics_come_from_motmetrics(synth_clip, flashing_clip):
+    """IDF1 and ID switches on sequences with track ids; the lost memory keeps a flashing light's id
+    where the detector misses its dark phases (ID switches 0 against several without it)."""
+    pytest.importorskip("motmetrics")
+    folder, samples = synth_clip
+    r = evaluate_pipeline(samples, folder / "frames", PipelineConfig(), OracleDetector(samples))
+    assert r["identity"]["idf1"] > 0.8 and r["identity"]["lights"] >= 1
+    folder, samples = flashing_clip
+    cfg = PipelineConfig(classifier=ClassifierRunConfig(enabled=False))
+    with_memory = evaluate_pipeline(samples, folder / "frames", cfg, LitOnlyDetector(samples))["identity"]
+    import dataclasses
+    without = evaluate_pipeline(samples, folder / "frames", dataclasses.replace(cfg, lost=dataclasses.replace(cfg.lost, enabled=False)),
+                                LitOnlyDetector(samples))["identity"]
+    assert with_memory["id_switches"] < without["id_switches"] and with_memory["idf1"] > without["idf1"]

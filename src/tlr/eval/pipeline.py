@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tlr.boxes import iou_matrix
+
 from tlr.datasets.sample import Sample
 from tlr.errors import TlrError
 from tlr.eval.detection import match_image
@@ -82,11 +84,41 @@ def evaluate_pipeline(samples: list[Sample], frames_dir: Path, config, detector,
     pipe = Pipeline(config, detector, live=live, detector_only=detector_only, source_fps=source_fps)
     summary = pipe.run(source, on_result)
     result = score_frames(by_name, outputs)
+    result["identity"] = identity_metrics(by_name, outputs)
     result.update({"frames": summary.frames_processed, "frames_read": summary.frames_read,
                    "processing_time_s": summary.wall_s, "fps": summary.fps, **{k: v for k, v in summary.as_dict().items()
                                                                               if k.startswith("thread_")},
                    "mode": summary.mode})
     return result
+
+
+def identity_metrics(by_name: dict[str, Sample], outputs: dict[str, object], iou: float = 0.5) -> dict | None:
+    """IDF1, ID switches, fragmentations and MOTA (py-motmetrics) of the output tracks against the
+    ground truth's track ids, on the labelled frames in name order; None where the labels carry no
+    track ids (or motmetrics is not installed: the [eval] extra). Don't-care boxes are left out."""
+    try:
+        import motmetrics as mm
+    except ImportError:
+        return None
+    names = sorted(n for n in by_name if n in outputs)
+    if not names or not any((by_name[n].track_ids >= 0).any() for n in names if len(by_name[n].boxes)):
+        return None
+    acc = mm.MOTAccumulator(auto_id=True)
+    for n in names:
+        s, out = by_name[n], outputs[n]
+        keep = s.track_ids >= 0
+        gt, gid = s.boxes[keep], s.track_ids[keep]
+        hyp, hid = np.asarray(out.xyxy, np.float32).reshape(-1, 4), np.asarray(out.track_id, np.int64)
+        # 1 - IoU, NaN (no match) below the threshold: motmetrics' own iou_matrix needs numpy < 2
+        dist = 1.0 - iou_matrix(gt, hyp) if len(gt) and len(hyp) else np.zeros((len(gt), len(hyp)))
+        dist = np.where(dist > 1 - iou, np.nan, dist)
+        acc.update(list(map(int, gid)), list(map(int, hid)), dist)
+    m = mm.metrics.create().compute(acc, metrics=["idf1", "idp", "idr", "num_switches", "num_fragmentations", "mota",
+                                                  "num_unique_objects"], name="all")
+    row = m.loc["all"]
+    return {"idf1": float(row["idf1"]), "idp": float(row["idp"]), "idr": float(row["idr"]),
+            "id_switches": int(row["num_switches"]), "fragmentations": int(row["num_fragmentations"]),
+            "mota": float(row["mota"]), "lights": int(row["num_unique_objects"])}
 
 
 def t_test(sample: list[float], mu0: float, alpha: float = 0.05) -> dict:
