@@ -96,6 +96,48 @@ class _Progress:
             print(f"\r{self.what} {done}/{total}", end="" if done < total else "\n", file=sys.stderr, flush=True)
 
 
+def _dataset_args(q) -> None:
+    from tlr.datasets import READ_FORMATS
+
+    q.add_argument("path", help="label file or folder (format recognised automatically)")
+    q.add_argument("--format", choices=READ_FORMATS, help="override format detection")
+    q.add_argument("--images", help="folder the images are looked up in (BDD100K, Bosch, LISA, VOC)")
+    q.add_argument("--split", help="only samples of this split (e.g. train, val)")
+
+
+def _runtime_args(q) -> None:
+    from tlr.pipeline.config import BACKENDS
+
+    q.add_argument("--model", metavar="ONNX", help="detector model (default: the shipped one)")
+    q.add_argument("--backend", default="auto", choices=BACKENDS,
+                   help="inference runtime (default auto: OpenVINO, bf16 where the CPU has it, else ONNX Runtime)")
+    q.add_argument("--threads", type=_positive_int, default=2, help="inference threads (default 2)")
+
+
+def _pipeline_args(q) -> None:
+    from tlr.pipeline.config import BACKENDS
+
+    q.add_argument("--config", metavar="YAML", help="pipeline config (default: the built-in defaults; "
+                   "'tlr config --out FILE' writes them, every field commented)")
+    q.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one config field, e.g. --set state.hold_s=2 (repeatable; after --config)")
+    q.add_argument("--live", action="store_true", help="live mode: drop frames, always work on the newest")
+    q.add_argument("--source-fps", type=_non_negative, metavar="FPS", help="live mode: offer frames at this "
+                   "rate (default: the source's; 0: as fast as they decode)")
+    q.add_argument("--model", metavar="ONNX", help="detector model (default: the shipped one)")
+    q.add_argument("--backend", choices=BACKENDS,
+                   help="inference runtime (default auto: OpenVINO, bf16 where the CPU has it, else ONNX Runtime)")
+    q.add_argument("--threads", type=_positive_int, help="detector inference threads (default 1: the tracker "
+                   "keeps the other core)")
+    q.add_argument("--classifier", metavar="ONNX", help="state classifier model (default: the shipped one; "
+                   "'none': without)")
+
+
+def _args_data_stats(q) -> None:
+    _dataset_args(q)
+    q.add_argument("--json", help="also write the statistics as JSON")
+
+
 def cmd_data_stats(args) -> int:
     from tlr.datasets import filter_split, read_dataset
     from tlr.datasets.stats import compute_stats
@@ -107,6 +149,13 @@ def cmd_data_stats(args) -> int:
         from tlr.io.files import write_text
         write_text(args.json, json.dumps(stats.__dict__, indent=2))
     return 0
+
+
+def _args_data_show(q) -> None:
+    _dataset_args(q)
+    q.add_argument("--out", required=True, help="output folder")
+    q.add_argument("--limit", type=int, default=0, help="draw at most this many images (0: all)")
+    q.add_argument("--only-boxes", action="store_true", help="skip images without boxes")
 
 
 def cmd_data_show(args) -> int:
@@ -131,6 +180,14 @@ def cmd_data_show(args) -> int:
     return 0
 
 
+def _args_data_convert(q) -> None:
+    from tlr.datasets import WRITE_FORMATS
+
+    _dataset_args(q)
+    q.add_argument("--to", required=True, choices=WRITE_FORMATS)
+    q.add_argument("--out", required=True, help="output file (csv, coco) or folder (yolo)")
+
+
 def cmd_data_convert(args) -> int:
     from tlr.datasets import read_dataset, write_dataset
 
@@ -138,6 +195,18 @@ def cmd_data_convert(args) -> int:
     write_dataset(samples, args.out, args.to)
     print(f"wrote {len(samples)} images, {sum(len(s.boxes) for s in samples)} boxes as {args.to} to {args.out}")
     return 0
+
+
+def _args_synth(q) -> None:
+    q.add_argument("--out", required=True, help="output folder (frames/, labels.csv, video.mp4)")
+    q.add_argument("--frames", type=int, default=300)
+    q.add_argument("--size", type=_size, default=(1280, 720), help="WIDTHxHEIGHT (default 1280x720)")
+    q.add_argument("--fps", type=float, default=30.0)
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--mode", choices=["sequence", "stills"], default="sequence")
+    q.add_argument("--video", action="store_true", help="also write video.mp4")
+    q.add_argument("--backgrounds", help="folder of background images instead of procedural scenes")
+    q.add_argument("--crops", help="folder with red/ yellow/ green/ crops to paste instead of drawn heads")
 
 
 def cmd_synth(args) -> int:
@@ -168,6 +237,13 @@ def _needs_torch(e: ImportError) -> TlrError:
     return TlrError(f"training needs torch: pip install torch==2.13.0 'tlr[train]' ({e.name} is missing)")
 
 
+def _args_train(q) -> None:
+    q.add_argument("--config", required=True, help="experiment YAML (see configs/detector.yaml)")
+    q.add_argument("--out", help="override train.out (checkpoints, log)")
+    q.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    q.add_argument("--max-steps", type=int, help="stop after this many steps (smoke tests)")
+
+
 def cmd_train(args) -> int:
     from tlr.detector.config import DetectorExperiment
 
@@ -181,6 +257,13 @@ def cmd_train(args) -> int:
     last = train(exp, resume=args.resume, max_steps=args.max_steps, evaluate=evaluate_detector)
     print(f"checkpoint: {last}")
     return 0
+
+
+def _args_train_classifier(q) -> None:
+    q.add_argument("--config", required=True, help="experiment YAML (see configs/classifier.yaml)")
+    q.add_argument("--out", help="override train.out (checkpoint, log)")
+    q.add_argument("--max-steps", type=int, help="stop after this many steps (smoke tests)")
+    q.add_argument("--export", help="also export the ONNX model here, with its card (val accuracy) beside it")
 
 
 def cmd_train_classifier(args) -> int:
@@ -199,6 +282,20 @@ def cmd_train_classifier(args) -> int:
         card = write_card(args.export, exp, args.config)
         print(f"wrote {card}")
     return 0
+
+
+def _args_export(q) -> None:
+    q.add_argument("checkpoint", help="a training checkpoint (.pt), or an exported .onnx to re-set its "
+                   "operating point / pyramid without touching its weights")
+    q.add_argument("--out", required=True, help="ONNX file to write")
+    q.add_argument("--int8", help="also write a statically quantised INT8 model here")
+    q.add_argument("--input-size", type=_size, help="WIDTHxHEIGHT network input (default: the trained one)")
+    q.add_argument("--score-threshold", type=_unit, help="operating point stored in the model (default: the config's)")
+    q.add_argument("--pyramid", type=float, nargs="*", metavar="SCALE",
+                   help="run-time pyramid scales stored in the model, e.g. 0.375 (default: the config's)")
+    q.add_argument("--calibration", nargs="+", default=["../shared/data/dtld/labels.csv"],
+                   help="label files whose train images calibrate INT8")
+    q.add_argument("--calibration-images", type=int, default=64)
 
 
 def cmd_export(args) -> int:
@@ -229,6 +326,13 @@ def cmd_export(args) -> int:
     return 0
 
 
+def _args_average(q) -> None:
+    q.add_argument("checkpoints", nargs="+", help="two or more checkpoints of one architecture")
+    q.add_argument("--out", required=True, help="checkpoint to write (export it with tlr export)")
+    q.add_argument("--weights", type=float, nargs="+", help="one weight per checkpoint (default: equal); with a "
+                   "run's init.pt: WiSE-FT")
+
+
 def cmd_average(args) -> int:
     try:
         from tlr.detector.average import average_checkpoints
@@ -252,6 +356,13 @@ def _images_of(path: Path) -> list[Path]:
     if path.suffix.lower() not in IMAGE_SUFFIXES:
         raise TlrError(f"{path}: not an image (expected {', '.join(IMAGE_SUFFIXES)}) or a folder of images")
     return [path]
+
+
+def _args_detect(q) -> None:
+    q.add_argument("input", help="an image file or a folder of images")
+    q.add_argument("--out", required=True, help="output folder: detections.json and one drawn image per input")
+    q.add_argument("--score", type=_unit, help="score threshold (default: the model's operating point)")
+    _runtime_args(q)
 
 
 def cmd_detect(args) -> int:
@@ -280,6 +391,15 @@ def cmd_detect(args) -> int:
     return 0
 
 
+def _args_eval_detection(q) -> None:
+    q.add_argument("--labels", required=True, help="label file (any readable format); images resolve relative to it")
+    q.add_argument("--more-labels", nargs="*", help="further label files scored together with --labels")
+    q.add_argument("--split", help="only this split (e.g. val)")
+    q.add_argument("--score", type=_unit, help="operating threshold (default: the model's)")
+    q.add_argument("--json", help="write the metrics here")
+    _runtime_args(q)
+
+
 def cmd_eval_detection(args) -> int:
     from tlr.datasets import filter_split, read_dataset
     from tlr.detector.runtime import DetectorRuntime
@@ -301,6 +421,21 @@ def cmd_eval_detection(args) -> int:
     if args.json:
         write_text(args.json, json.dumps(result, indent=2))
     return 0
+
+
+def _args_eval_classifier(q) -> None:
+    from tlr.pipeline.config import BACKENDS
+
+    which = q.add_mutually_exclusive_group(required=True)
+    which.add_argument("--labels", help="label file (any readable format)")
+    which.add_argument("--crops", help="folder of single-light crops in red/ yellow/ green/ [off/]")
+    q.add_argument("--split", help="only this split (e.g. val)")
+    q.add_argument("--model", help="classifier ONNX (default: the shipped one)")
+    q.add_argument("--backend", default="auto", choices=BACKENDS, help="inference runtime (default auto)")
+    q.add_argument("--threads", type=int, default=1)
+    q.add_argument("--json", help="write the metrics here")
+    q.add_argument("--errors", help="write the misread lights' crops as one image here (PNG or JPEG)")
+    q.add_argument("--max-errors", type=int, default=120, help="at most this many crops in --errors")
 
 
 def cmd_eval_classifier(args) -> int:
@@ -331,6 +466,19 @@ def cmd_eval_classifier(args) -> int:
         write_image(args.errors, crop_mosaic(errors[:args.max_errors]))
         print(f"wrote {args.errors}: {min(len(errors), args.max_errors)} of {len(errors)} misread lights (true>predicted)")
     return 0
+
+
+def _args_eval_tracking(q) -> None:
+    q.add_argument("--labels", required=True)
+    q.add_argument("--frames", help="folder of the frames in name order (default: the labelled images' folder)")
+    q.add_argument("--split")
+    q.add_argument("--tracker", default="icft", choices=["icft", "csrt", "kcf", "mosse"])
+    q.add_argument("--channels", default="hsv+lbp", help="ICFT feature channels: '+'-joined hsv, lbp, hog")
+    q.add_argument("--precision-px", type=float, default=5.0, help="centre-error threshold for precision")
+    q.add_argument("--min-length", type=int, default=3, help="shortest light sequence scored (frames)")
+    q.add_argument("--min-height", type=float, default=0.0, help="skip lights whose first box is shorter (px)")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--json", help="write metrics here, and success/precision plots beside it")
 
 
 def cmd_eval_tracking(args) -> int:
@@ -392,6 +540,13 @@ def _print_run(r: dict) -> None:
         print("warning: the video ended before its declared frame count (truncated or corrupt); outputs cover what decoded")
 
 
+def _args_run(q) -> None:
+    q.add_argument("input", help="video file, folder of frames, camera index (0) or stream URL")
+    q.add_argument("--out", required=True, help="output folder")
+    q.add_argument("--no-video", action="store_true", help="skip the annotated video")
+    _pipeline_args(q)
+
+
 def cmd_run(args) -> int:
     from tlr.pipeline.run import run_pipeline
 
@@ -401,6 +556,10 @@ def cmd_run(args) -> int:
     _print_run(r)
     print("wrote " + ", ".join(r["files"]))
     return 0
+
+
+def _args_config(q) -> None:
+    q.add_argument("--out", help="file to write (default: print it)")
 
 
 def cmd_config(args) -> int:
@@ -416,6 +575,12 @@ def cmd_config(args) -> int:
     return 0
 
 
+def _args_demo(q) -> None:
+    q.add_argument("--out", default="tlr_demo", help="output folder (default ./tlr_demo)")
+    q.add_argument("--frames", type=int, default=150)
+    q.add_argument("--seed", type=int, default=0)
+
+
 def cmd_demo(args) -> int:
     """The embedded default: a synthetic clip with the generator, the pipeline on it, outputs."""
     from tlr.pipeline.config import PipelineConfig
@@ -429,6 +594,16 @@ def cmd_demo(args) -> int:
     _print_run(r)
     print(f"demo written to {out}: annotated.mp4, lights.jsonl, tracks.mot.txt, summary.json (input clip in {out / 'input'})")
     return 0
+
+
+def _args_eval_pipeline(q) -> None:
+    q.add_argument("--labels", required=True, help="label file listing the frames to score")
+    q.add_argument("--more-labels", nargs="*", help="further sequences (for --compare)")
+    q.add_argument("--frames", help="folder of all frames in name order (default: the labelled images' folder)")
+    q.add_argument("--detector-only", action="store_true", help="the baseline: detect every frame, no tracking")
+    q.add_argument("--compare", action="store_true", help="pipeline vs detector-only on every sequence, with t-tests")
+    q.add_argument("--json", help="write metrics here (and a per-thread timing plot beside it)")
+    _pipeline_args(q)
 
 
 def cmd_eval_pipeline(args) -> int:
@@ -488,182 +663,47 @@ def cmd_eval_pipeline(args) -> int:
     return 0
 
 
+#: every command: (parser group, name, help, its arguments, its function), in the order --help lists them
+COMMANDS = [
+    ("data", "stats", "images, boxes per state, box heights", _args_data_stats, cmd_data_stats),
+    ("data", "show", "draw boxes and states onto the images", _args_data_show, cmd_data_show),
+    ("data", "convert", "convert labels to another format", _args_data_convert, cmd_data_convert),
+    ("sub", "synth", "generate synthetic traffic-light frames with ground truth", _args_synth, cmd_synth),
+    ("sub", "train", "train the detector (needs the [train] extra)", _args_train, cmd_train),
+    ("sub", "train-classifier", "train the state classifier on light crops (needs the [train] extra)", _args_train_classifier, cmd_train_classifier),
+    ("sub", "export", "checkpoint -> ONNX with metadata (needs the [train] extra)", _args_export, cmd_export),
+    ("sub", "average", "mean of the weights of checkpoints fine-tuned from one start (needs the [train] extra)", _args_average, cmd_average),
+    ("sub", "detect", "detect lights in an image or a folder of images", _args_detect, cmd_detect),
+    ("ev", "detection", "precision/recall/F1/AP of the detector on labelled images", _args_eval_detection, cmd_eval_detection),
+    ("ev", "classifier", "accuracy of the state classifier on labelled boxes or a folder of crops", _args_eval_classifier, cmd_eval_classifier),
+    ("ev", "tracking", "single-target tracking protocol (paper 3.3)", _args_eval_tracking, cmd_eval_tracking),
+    ("sub", "run", "recognise traffic lights in a video, folder of frames, camera or stream", _args_run, cmd_run),
+    ("ev", "pipeline", "whole-system precision/recall/FPS/state accuracy (paper Table 6)", _args_eval_pipeline, cmd_eval_pipeline),
+    ("sub", "config", "write the default pipeline config, every field commented", _args_config, cmd_config),
+    ("sub", "demo", "the embedded default: a synthetic clip through the whole pipeline", _args_demo, cmd_demo),
+]
+
+
 def build_parser() -> argparse.ArgumentParser:
+    """The parser: one line per command (name, help, its arguments, its function); each command's
+    arguments are defined beside the function that runs it."""
     from tlr import __version__
-    from tlr.datasets import READ_FORMATS, WRITE_FORMATS
-    from tlr.pipeline.config import BACKENDS
 
     p = _Parser(prog="tlr", description="Traffic-light recognition: detection, tracking, state.")
     p.add_argument("--version", action="version", version=f"tlr {__version__}")
     p.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
     sub = p.add_subparsers(dest="command", required=True)
-
     data = sub.add_parser("data", help="inspect and convert labelled datasets").add_subparsers(dest="data_command", required=True)
-
-    def dataset_args(q):
-        q.add_argument("path", help="label file or folder (format recognised automatically)")
-        q.add_argument("--format", choices=READ_FORMATS, help="override format detection")
-        q.add_argument("--images", help="folder the images are looked up in (BDD100K, Bosch, LISA, VOC)")
-        q.add_argument("--split", help="only samples of this split (e.g. train, val)")
-
-    q = data.add_parser("stats", help="images, boxes per state, box heights")
-    dataset_args(q)
-    q.add_argument("--json", help="also write the statistics as JSON")
-    q.set_defaults(func=cmd_data_stats)
-
-    q = data.add_parser("show", help="draw boxes and states onto the images")
-    dataset_args(q)
-    q.add_argument("--out", required=True, help="output folder")
-    q.add_argument("--limit", type=int, default=0, help="draw at most this many images (0: all)")
-    q.add_argument("--only-boxes", action="store_true", help="skip images without boxes")
-    q.set_defaults(func=cmd_data_show)
-
-    q = data.add_parser("convert", help="convert labels to another format")
-    dataset_args(q)
-    q.add_argument("--to", required=True, choices=WRITE_FORMATS)
-    q.add_argument("--out", required=True, help="output file (csv, coco) or folder (yolo)")
-    q.set_defaults(func=cmd_data_convert)
-
-    q = sub.add_parser("synth", help="generate synthetic traffic-light frames with ground truth")
-    q.add_argument("--out", required=True, help="output folder (frames/, labels.csv, video.mp4)")
-    q.add_argument("--frames", type=int, default=300)
-    q.add_argument("--size", type=_size, default=(1280, 720), help="WIDTHxHEIGHT (default 1280x720)")
-    q.add_argument("--fps", type=float, default=30.0)
-    q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--mode", choices=["sequence", "stills"], default="sequence")
-    q.add_argument("--video", action="store_true", help="also write video.mp4")
-    q.add_argument("--backgrounds", help="folder of background images instead of procedural scenes")
-    q.add_argument("--crops", help="folder with red/ yellow/ green/ crops to paste instead of drawn heads")
-    q.set_defaults(func=cmd_synth)
-
-    q = sub.add_parser("train", help="train the detector (needs the [train] extra)")
-    q.add_argument("--config", required=True, help="experiment YAML (see configs/detector.yaml)")
-    q.add_argument("--out", help="override train.out (checkpoints, log)")
-    q.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
-    q.add_argument("--max-steps", type=int, help="stop after this many steps (smoke tests)")
-    q.set_defaults(func=cmd_train)
-
-    q = sub.add_parser("train-classifier", help="train the state classifier on light crops (needs the [train] extra)")
-    q.add_argument("--config", required=True, help="experiment YAML (see configs/classifier.yaml)")
-    q.add_argument("--out", help="override train.out (checkpoint, log)")
-    q.add_argument("--max-steps", type=int, help="stop after this many steps (smoke tests)")
-    q.add_argument("--export", help="also export the ONNX model here, with its card (val accuracy) beside it")
-    q.set_defaults(func=cmd_train_classifier)
-
-    q = sub.add_parser("export", help="checkpoint -> ONNX with metadata (needs the [train] extra)")
-    q.add_argument("checkpoint", help="a training checkpoint (.pt), or an exported .onnx to re-set its "
-                   "operating point / pyramid without touching its weights")
-    q.add_argument("--out", required=True, help="ONNX file to write")
-    q.add_argument("--int8", help="also write a statically quantised INT8 model here")
-    q.add_argument("--input-size", type=_size, help="WIDTHxHEIGHT network input (default: the trained one)")
-    q.add_argument("--score-threshold", type=_unit, help="operating point stored in the model (default: the config's)")
-    q.add_argument("--pyramid", type=float, nargs="*", metavar="SCALE",
-                   help="run-time pyramid scales stored in the model, e.g. 0.375 (default: the config's)")
-    q.add_argument("--calibration", nargs="+", default=["../shared/data/dtld/labels.csv"],
-                   help="label files whose train images calibrate INT8")
-    q.add_argument("--calibration-images", type=int, default=64)
-    q.set_defaults(func=cmd_export)
-
-    q = sub.add_parser("average", help="mean of the weights of checkpoints fine-tuned from one start (needs the [train] extra)")
-    q.add_argument("checkpoints", nargs="+", help="two or more checkpoints of one architecture")
-    q.add_argument("--out", required=True, help="checkpoint to write (export it with tlr export)")
-    q.add_argument("--weights", type=float, nargs="+", help="one weight per checkpoint (default: equal); with a "
-                   "run's init.pt: WiSE-FT")
-    q.set_defaults(func=cmd_average)
-
-    def runtime_args(q):
-        q.add_argument("--model", metavar="ONNX", help="detector model (default: the shipped one)")
-        q.add_argument("--backend", default="auto", choices=BACKENDS,
-                       help="inference runtime (default auto: OpenVINO, bf16 where the CPU has it, else ONNX Runtime)")
-        q.add_argument("--threads", type=_positive_int, default=2, help="inference threads (default 2)")
-
-    q = sub.add_parser("detect", help="detect lights in an image or a folder of images")
-    q.add_argument("input", help="an image file or a folder of images")
-    q.add_argument("--out", required=True, help="output folder: detections.json and one drawn image per input")
-    q.add_argument("--score", type=_unit, help="score threshold (default: the model's operating point)")
-    runtime_args(q)
-    q.set_defaults(func=cmd_detect)
-
-    ev = sub.add_parser("eval", help="evaluate detection, tracking or the pipeline").add_subparsers(dest="eval_command", required=True)
-    q = ev.add_parser("detection", help="precision/recall/F1/AP of the detector on labelled images")
-    q.add_argument("--labels", required=True, help="label file (any readable format); images resolve relative to it")
-    q.add_argument("--more-labels", nargs="*", help="further label files scored together with --labels")
-    q.add_argument("--split", help="only this split (e.g. val)")
-    q.add_argument("--score", type=_unit, help="operating threshold (default: the model's)")
-    q.add_argument("--json", help="write the metrics here")
-    runtime_args(q)
-    q.set_defaults(func=cmd_eval_detection)
-
-    q = ev.add_parser("classifier", help="accuracy of the state classifier on labelled boxes or a folder of crops")
-    which = q.add_mutually_exclusive_group(required=True)
-    which.add_argument("--labels", help="label file (any readable format)")
-    which.add_argument("--crops", help="folder of single-light crops in red/ yellow/ green/ [off/]")
-    q.add_argument("--split", help="only this split (e.g. val)")
-    q.add_argument("--model", help="classifier ONNX (default: the shipped one)")
-    q.add_argument("--backend", default="auto", choices=BACKENDS, help="inference runtime (default auto)")
-    q.add_argument("--threads", type=int, default=1)
-    q.add_argument("--json", help="write the metrics here")
-    q.add_argument("--errors", help="write the misread lights' crops as one image here (PNG or JPEG)")
-    q.add_argument("--max-errors", type=int, default=120, help="at most this many crops in --errors")
-    q.set_defaults(func=cmd_eval_classifier)
-
-    q = ev.add_parser("tracking", help="single-target tracking protocol (paper 3.3)")
-    q.add_argument("--labels", required=True)
-    q.add_argument("--frames", help="folder of the frames in name order (default: the labelled images' folder)")
-    q.add_argument("--split")
-    q.add_argument("--tracker", default="icft", choices=["icft", "csrt", "kcf", "mosse"])
-    q.add_argument("--channels", default="hsv+lbp", help="ICFT feature channels: '+'-joined hsv, lbp, hog")
-    q.add_argument("--precision-px", type=float, default=5.0, help="centre-error threshold for precision")
-    q.add_argument("--min-length", type=int, default=3, help="shortest light sequence scored (frames)")
-    q.add_argument("--min-height", type=float, default=0.0, help="skip lights whose first box is shorter (px)")
-    q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--json", help="write metrics here, and success/precision plots beside it")
-    q.set_defaults(func=cmd_eval_tracking)
-
-    def pipeline_args(q):
-        q.add_argument("--config", metavar="YAML", help="pipeline config (default: the built-in defaults; "
-                       "'tlr config --out FILE' writes them, every field commented)")
-        q.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                       help="override one config field, e.g. --set state.hold_s=2 (repeatable; after --config)")
-        q.add_argument("--live", action="store_true", help="live mode: drop frames, always work on the newest")
-        q.add_argument("--source-fps", type=_non_negative, metavar="FPS", help="live mode: offer frames at this "
-                       "rate (default: the source's; 0: as fast as they decode)")
-        q.add_argument("--model", metavar="ONNX", help="detector model (default: the shipped one)")
-        q.add_argument("--backend", choices=BACKENDS,
-                       help="inference runtime (default auto: OpenVINO, bf16 where the CPU has it, else ONNX Runtime)")
-        q.add_argument("--threads", type=_positive_int, help="detector inference threads (default 1: the tracker "
-                       "keeps the other core)")
-        q.add_argument("--classifier", metavar="ONNX", help="state classifier model (default: the shipped one; "
-                       "'none': without)")
-
-    q = sub.add_parser("run", help="recognise traffic lights in a video, folder of frames, camera or stream")
-    q.add_argument("input", help="video file, folder of frames, camera index (0) or stream URL")
-    q.add_argument("--out", required=True, help="output folder")
-    q.add_argument("--no-video", action="store_true", help="skip the annotated video")
-    pipeline_args(q)
-    q.set_defaults(func=cmd_run)
-
-    q = ev.add_parser("pipeline", help="whole-system precision/recall/FPS/state accuracy (paper Table 6)")
-    q.add_argument("--labels", required=True, help="label file listing the frames to score")
-    q.add_argument("--more-labels", nargs="*", help="further sequences (for --compare)")
-    q.add_argument("--frames", help="folder of all frames in name order (default: the labelled images' folder)")
-    q.add_argument("--detector-only", action="store_true", help="the baseline: detect every frame, no tracking")
-    q.add_argument("--compare", action="store_true", help="pipeline vs detector-only on every sequence, with t-tests")
-    q.add_argument("--json", help="write metrics here (and a per-thread timing plot beside it)")
-    pipeline_args(q)
-    q.set_defaults(func=cmd_eval_pipeline)
-
-    q = sub.add_parser("config", help="write the default pipeline config, every field commented")
-    q.add_argument("--out", help="file to write (default: print it)")
-    q.set_defaults(func=cmd_config)
-
-    q = sub.add_parser("demo", help="the embedded default: a synthetic clip through the whole pipeline")
-    q.add_argument("--out", default="tlr_demo", help="output folder (default ./tlr_demo)")
-    q.add_argument("--frames", type=int, default=150)
-    q.add_argument("--seed", type=int, default=0)
-    q.set_defaults(func=cmd_demo)
+    ev = None
+    groups = {"sub": sub, "data": data}
+    for parent, name, text, arguments, func in COMMANDS:
+        if parent == "ev" and ev is None:   # "eval" is listed where its first sub-command is
+            ev = groups["ev"] = sub.add_parser("eval", help="evaluate detection, tracking or the pipeline").add_subparsers(
+                dest="eval_command", required=True)
+        q = groups[parent].add_parser(name, help=text)
+        arguments(q)
+        q.set_defaults(func=func)
     return p
-
 
 def _interrupted(*_):
     """Ctrl-C before a command has started (imports, parsing): nothing to clean up yet."""

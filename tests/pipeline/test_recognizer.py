@@ -124,7 +124,7 @@ def test_only_a_confident_window_class_renews_the_targets_class():
                 rec.apply_detection(i, det(100), i, frames[i])
             rec.refine(i, frames[i])
         (tid,) = rec.tracker.ids
-        assert np.allclose(rec.det_probs[tid], probs if renewed else (0.9, 0.05, 0.03, 0.02))
+        assert np.allclose(rec.targets[tid].det_probs, probs if renewed else (0.9, 0.05, 0.03, 0.02))
 
 
 def test_a_window_on_a_later_frame_confirms_a_candidate_in_live_mode():
@@ -204,8 +204,9 @@ def test_a_scene_cut_ends_every_target_and_ignores_detections_from_before_it():
 
 
 def test_an_ended_target_leaves_nothing_behind():
-    """Every per-target table (state filter, detector and classifier readings, age, last
-    correction) forgets a target that ends: over a long run nothing may grow with the ids seen."""
+    """The per-target state (state filter, detector and classifier readings, age, last
+    correction) forgets a target that ends: over a long run nothing may grow with the ids seen
+    (the lost-target memory has its own bound: test_the_lost_memory_is_bounded)."""
     classifier = lambda frame, boxes: np.tile(np.array([[0.9, 0.05, 0.03, 0.02]], np.float32), (len(boxes), 1))
     rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)), classifier=classifier)
     f, empty = frame_with_light(100), Detections(np.zeros((0, 4), np.float32), data={"class_probs": np.zeros((0, 4))})
@@ -213,13 +214,12 @@ def test_an_ended_target_leaves_nothing_behind():
         rec.track(i, f)
         rec.apply_detection(i, det(100), i, f)
         rec.output(i, i / 30, f)
-    tables = (rec.filters, rec.det_probs, rec.clf_probs, rec.first_frame, rec.corrected)
-    assert all(len(t) == 1 for t in tables)
+    assert len(rec.targets) == 1 and rec.targets[rec.tracker.ids[0]].clf_probs is not None
     for i in range(3, 9):   # the detector stops seeing it: max_misses later it ends
         rec.track(i, f)
         rec.apply_detection(i, empty, i, f)
         rec.output(i, i / 30, f)
-    assert len(rec.tracker) == 0 and all(len(t) == 0 for t in tables)
+    assert len(rec.tracker) == 0 and len(rec.targets) == 0
 
 
 def test_scene_cut_detector_ignores_exposure_changes_and_small_moving_lights():

@@ -41,6 +41,19 @@ HISTORY_FRAMES = 120
 
 
 @dataclass
+class Target:
+    """What the recogniser keeps of one tracked light besides its particle filter (the tracker's):
+    its temporal state, the detector's and the classifier's last class probabilities, the frame
+    its track started and the frame a detection or window last corrected it."""
+
+    filter: LightStateFilter
+    first_frame: int
+    corrected: int
+    det_probs: np.ndarray | None = None
+    clf_probs: np.ndarray | None = None
+
+
+@dataclass
 class LostTarget:
     """A target the buffer ended: its last box and motion (pixels a frame) on frame ``index`` at
     ``t`` seconds, its texture (LBP histograms) and its state filter."""
@@ -75,13 +88,9 @@ class Recognizer:
         if config.roi.max_windows_behind < 0:
             raise TlrError(f"roi.max_windows_behind must be >= 0, got {config.roi.max_windows_behind}")
         self._fresh: set[int] = set()   # targets a detection of this very frame corrected or started
-        self.corrected: dict[int, int] = {}   # target -> the last frame a detection or window corrected it on
         self.tracker = MultiTracker(config=config.tracking, seed=config.seed)
         self.buffer = InterFrameBuffer(config.buffer)
-        self.filters: dict[int, LightStateFilter] = {}
-        self.det_probs: dict[int, np.ndarray] = {}
-        self.clf_probs: dict[int, np.ndarray] = {}   # target -> the classifier's last reading of its crop
-        self.first_frame: dict[int, int] = {}
+        self.targets: dict[int, Target] = {}   # per target: its state filter, readings, age, last correction
         self.history: OrderedDict[int, dict[int, np.ndarray]] = OrderedDict()   # frame -> {id: box}
         self.current: Detections = Detections.empty()
         self.frame_index = -1
@@ -152,7 +161,7 @@ class Recognizer:
             self.unconfirmed.discard(tid)
             if det_index == index:
                 self._fresh.add(tid)
-            self.corrected[tid] = det_index
+            self.targets[tid].corrected = det_index
             box = dets.xyxy[di].copy()
             if tid in now and tid in then:
                 shift = xyxy_to_cxcywh(now[tid][None])[0, :2] - xyxy_to_cxcywh(then[tid][None])[0, :2]
@@ -164,7 +173,7 @@ class Recognizer:
                 else:
                     self.tracker.correct(tid, frame, at)
             if probs is not None:
-                self.det_probs[tid] = probs[di]
+                self.targets[tid].det_probs = probs[di]
         for tid in decision.gone:
             self._drop(tid, lost=True)
         for di, (prev_box, prev_frame) in zip(decision.new, decision.new_from):
@@ -202,7 +211,7 @@ class Recognizer:
         if budget is None:
             order = np.argsort(-cur.score, kind="stable")
         else:   # the stalest first, then the most confident
-            last = np.array([self.corrected.get(int(t), -1) for t in cur.track_id], np.int64)
+            last = np.array([self.targets[int(t)].corrected for t in cur.track_id], np.int64)
             order = np.lexsort((-cur.score, last))
         todo = [k for k in order if int(cur.track_id[k]) not in self._fresh][:limit]
         cands, cand_frames = self.buffer.candidates() if self._window_confirms else (np.zeros((0, 4), np.float32), [])
@@ -229,13 +238,13 @@ class Recognizer:
             if not _usable(box):
                 continue
             self.tracker.correct(tid, frame, box, update_template=rc.update_template)
-            self.corrected[tid] = index
+            self.targets[tid].corrected = index
             self.unconfirmed.discard(tid)
             if rc.keeps_alive:
                 self.buffer.seen(tid)
             probs = d.data.get("class_probs")
             if rc.update_classes and probs is not None and float(probs[j].max()) >= rc.class_min_prob:
-                self.det_probs[tid] = probs[j]
+                self.targets[tid].det_probs = probs[j]
         self.current = self.tracker.boxes()
         self._remember(index)
 
@@ -295,24 +304,22 @@ class Recognizer:
             self.tracker.remove(tid)
             tid = self.tracker.add(seen, box, track_id=old, at=at, velocity=(float(v[0]), float(v[1])))
             lost.filter.note_dark(lost.t, self._t - 1e-3)
-            self.filters[tid], self.first_frame[tid] = lost.filter, lost.first_frame
+            self.targets[tid] = Target(filter=lost.filter, first_frame=lost.first_frame, corrected=index)
             self.resumed += 1
         else:
-            self.filters[tid] = LightStateFilter(self.cfg.state)
-            self.first_frame[tid] = index
-        self.corrected[tid] = index
+            self.targets[tid] = Target(filter=LightStateFilter(self.cfg.state), first_frame=index, corrected=index)
         if probs is not None:
-            self.det_probs[tid] = probs
+            self.targets[tid].det_probs = probs
         return tid
 
     # -- lost, not forgotten ---------------------------------------------------------------
     def _remember_lost(self, tid: int) -> None:
         """Keep an ending target: where it was and was heading, its texture, its state filter."""
         lc = self.cfg.lost
-        if not lc.enabled or lc.max_targets == 0 or tid not in self.filters:
+        if not lc.enabled or lc.max_targets == 0 or tid not in self.targets:
             return
         # where a detection last put it (between detections, a tracker on a light that went dark drifts)
-        last = self.corrected.get(tid, -1)
+        last = self.targets[tid].corrected
         frames = [k for k in self.history if tid in self.history[k] and k <= last] or \
             [k for k in self.history if tid in self.history[k]]
         if not frames:
@@ -326,7 +333,7 @@ class Recognizer:
                      - xyxy_to_cxcywh(self.history[a][tid][None])[0, :2]) / (b - a)
         self.lost[tid] = LostTarget(box=np.asarray(box, np.float32).copy(), velocity=v, index=frames[-1],
                                     t=self._t, texture=self.tracker.template(tid).lbp,
-                                    filter=self.filters[tid], first_frame=self.first_frame.get(tid, self.frame_index))
+                                    filter=self.targets[tid].filter, first_frame=self.targets[tid].first_frame)
         while len(self.lost) > lc.max_targets:
             self.lost.popitem(last=False)
 
@@ -395,8 +402,7 @@ class Recognizer:
             self._remember_lost(tid)
         self.tracker.remove(tid)
         self.unconfirmed.discard(tid)
-        for d in (self.filters, self.det_probs, self.clf_probs, self.first_frame, self.corrected):
-            d.pop(tid, None)
+        self.targets.pop(tid, None)
 
     def output(self, index: int, t: float, frame: np.ndarray) -> Detections:
         """Step 4: colour and temporal state of every target on frame ``index`` (duplicates
@@ -410,18 +416,19 @@ class Recognizer:
         seen = cur.score >= self.cfg.min_track_confidence
         if self.classifier is not None:
             every = self.cfg.classifier.every
-            due = seen & np.array([(int(tid) + index) % every == 0 or int(tid) not in self.clf_probs
+            due = seen & np.array([(int(tid) + index) % every == 0 or self.targets[int(tid)].clf_probs is None
                                    for tid in cur.track_id], bool)
             if due.any():
                 for tid, p in zip(cur.track_id[due], self.classifier(frame, cur.xyxy[due])):
-                    self.clf_probs[int(tid)] = p
+                    self.targets[int(tid)].clf_probs = p
         for k, (tid, box, tconf) in enumerate(zip(cur.track_id, cur.xyxy, cur.score)):
             tid = int(tid)
-            probs = (light_colour(frame, box, self.det_probs.get(tid), self.cfg.colour, self.clf_probs.get(tid))
+            target = self.targets[tid]
+            probs = (light_colour(frame, box, target.det_probs, self.cfg.colour, target.clf_probs)
                      if seen[k] else None)
-            st, fl, c = self.filters[tid].update(t, probs, float(tconf))
+            st, fl, c = target.filter.update(t, probs, float(tconf))
             states.append(int(st)); flashing.append(fl); conf.append(c)
-            ages.append(index - self.first_frame.get(tid, index))
+            ages.append(index - target.first_frame)
         confirmed = np.array([int(t) not in self.unconfirmed for t in cur.track_id], bool)
         return Detections(cur.xyxy, score=np.asarray(conf, np.float32), state=np.asarray(states, np.int8),
                           track_id=cur.track_id, flashing=np.asarray(flashing, bool),
