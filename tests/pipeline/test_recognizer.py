@@ -390,3 +390,28 @@ def test_the_lost_memory_is_bounded():
     outs = _run(rec, frames, dets_at, every=3)
     assert len(outs) == len(frames) and max(sizes) <= 8 and len(rec.lost) <= 8
     assert all(rec._t - lost.t <= 1.0 for lost in rec.lost.values())
+
+
+def test_two_heads_side_by_side_keep_their_ids_through_a_shared_dark_phase():
+    """Two heads 2.5 heights apart go dark together for 0.7 s (no detections) and light again:
+    each resumes its own id (the nearest lost target), not the other's."""
+    def two(xa, xb):
+        f = np.full((240, 320, 3), 110, np.uint8)
+        for x in (xa, xb):
+            f[100:130, x:x + 12] = (25, 25, 25)
+            f[102:111, x + 2:x + 10] = (40, 40, 250)
+        return f
+
+    def dets(xa, xb):
+        boxes = np.array([[xa - 1, 99, xa + 13, 131], [xb - 1, 99, xb + 13, 131]], np.float32)
+        return Detections(boxes, score=np.array([0.9, 0.9]), data={"class_probs": np.tile(
+            np.array([[0.9, 0.05, 0.03, 0.02]], np.float32), (2, 1))})
+
+    empty = Detections(np.zeros((0, 4), np.float32), data={"class_probs": np.zeros((0, 4), np.float32)})
+    rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)))
+    frames = [two(120, 195)] * 90
+    outs = _run(rec, frames, lambda i: empty if 30 <= i < 51 else dets(120, 195))
+    def ids_by_side(o):
+        return {("left" if b[0] < 160 else "right"): int(t) for b, t in zip(o.xyxy, o.track_id)}
+    before, after = ids_by_side(outs[20]), ids_by_side(outs[80])
+    assert set(before) == {"left", "right"} and before == after and rec.resumed == 2

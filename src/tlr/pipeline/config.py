@@ -102,8 +102,10 @@ class LostConfig:
     enabled: bool = True
     max_age_s: float = 2.0            # a lost target is forgotten this long after it ended
     max_targets: int = 64             # at most this many remembered (the oldest forgotten first)
-    match_distance: float = 1.0       # centre within this many box heights of where it was heading
-    max_size_ratio: float = 1.5       # heights within this factor
+    match_distance: float = 3.0       # centre within this many box heights of where it was or was heading ...
+    max_size_ratio: float = 2.0       # ... heights within this factor (measured on the flashing drives, blind in dark
+                                      # phases: 1 / 1.5 gave 4.3 and 9.0 ids a light on seeds 31 / 33, 3 / 2 gave 1.7
+                                      # and 4.0: lights approached at 4-7 m/s move and grow through a dark phase)
     min_similarity: float = 0.6       # texture (LBP histograms, Bhattacharyya, 0..1) at least this alike ...
     texture_min_px: float = 12.0      # ... for lights at least this tall (a smaller one's LBP is noise: a 6 px
                                       # light resumed at 0.58 in the flashing test; place and size decide)
