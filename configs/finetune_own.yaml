@@ -3,7 +3,8 @@
 #   tlr export runs/finetune_own/last.pt --out my_detector.onnx
 #   tlr run my_drive.mp4 --out runs/my_drive --model my_detector.onnx
 # Labels: any format tlr reads (tlr data stats FILE checks them); rows whose split is "val" are held
-# out for the validation printed during training. Time here (2-core CPU): about 12 min for 1200 steps.
+# out for the validation printed during training. Time here (2-core CPU): about 7-11 min for 1200 steps
+# (800 steps of this recipe took 5-8 min: benchmarks/results/detector_recipe_ablation.md).
 model:                       # must match the shipped model (the ONNX's config): do not change
   variant: ours
   width: 0.5

@@ -69,7 +69,9 @@ class DetectorRuntime:
             raise TlrError(f"pyramid scales must be in [0.1, 1), got {list(self.pyramid)}")
         if self.pyramid and self.roi_capable is False:
             raise TlrError(f"{path}: fixed input size; a pyramid needs a model exported with dynamic axes")
-        self._levels = {}   # pyramid scale -> (input width, height, infer function), built on first use
+        self._levels = {}   # pyramid scale -> (input width, height, infer function)
+        for scale in self.pyramid:   # compiled now: a first-use compile would stall a live run's detector
+            self._level(scale)
 
     def _open(self, path: Path, backend: str, threads: int, ort_sess) -> str:
         if backend in ("auto", "openvino", "openvino-fp32"):
