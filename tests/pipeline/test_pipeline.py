@@ -171,7 +171,6 @@ def test_a_cut_in_the_input_is_counted_in_the_summary(synth_clip, tmp_path):
 
 def test_the_documented_config_file_holds_the_defaults():
     """The packaged pipeline.yaml documents the defaults: loading it must give them, field for field."""
-    from pathlib import Path
 
     import yaml
 
