@@ -24,7 +24,13 @@ def test_ctrl_c_during_start_up_and_run_exits_130(tmp_path):
         _, err = p.communicate(timeout=120)
         if p.returncode == 0:      # finished before the signal: nothing to check
             continue
-        assert p.returncode == 130, (delay, p.returncode, err)
         assert "Traceback" not in err and "terminate called" not in err, (delay, err)
+        if p.returncode == -signal.SIGINT:
+            # the signal came as the interpreter was shutting down after a finished run (Python
+            # restores the default action then): the shell reports 130 all the same, and the
+            # outputs, committed before, are complete
+            assert (out / "summary.json").exists(), (delay, err)
+            continue
+        assert p.returncode == 130, (delay, p.returncode, err)
         assert err.strip().splitlines()[-1] == "tlr: interrupted", (delay, err)
         assert not (out / "lights.jsonl").exists(), delay
