@@ -110,10 +110,20 @@ def validate(obj: Any, where: str = "") -> None:
         raise TlrError(f"{_join(where, msg)}" if where and not msg.startswith(where) else msg) from None
 
 
+def validate_tree(obj: Any, where: str = "") -> None:
+    """``validate`` a config and every dataclass nested in it (one built in code, not loaded:
+    ``from_dict`` validates as it builds); errors name the key path."""
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if dataclasses.is_dataclass(value):
+            validate_tree(value, _join(where, f.name))
+    validate(obj, where)
+
+
 def require(obj: Any, **rules) -> None:
-    """Check fields against rules: ``">0"``, ``">=1"``, ``"0..1"`` (inclusive), ``"int>=0"`` (an
-    int-typed bound is the same), or a tuple of allowed values. ``None`` values pass (optional
-    fields). Raises ``TlrError("field: must be ..., found ...")``."""
+    """Check fields against rules: ``">0"``, ``">=1"``, ``"0..1"`` (inclusive), or a tuple of
+    allowed values. ``None`` values pass (optional fields). Raises ``TlrError("field: must be ...;
+    found ...")``."""
     for name, rule in rules.items():
         v = getattr(obj, name)
         if v is None:

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tlr.boxes import centre_distance, iou_matrix, xyxy_to_cxcywh
+from tlr.config import validate_tree
 from tlr.errors import TlrError
 from tlr.pipeline.config import PipelineConfig
 from tlr.pipeline.scene_cut import SceneCutDetector
@@ -51,6 +52,7 @@ class Target:
     corrected: int
     det_probs: np.ndarray | None = None
     clf_probs: np.ndarray | None = None
+    confirmed: bool = True         # False: started from one detection after a jump, not found again yet
 
 
 @dataclass
@@ -77,16 +79,9 @@ class Recognizer:
         self.cfg = config
         self.roi_detector = roi_detector if config.roi.enabled else None
         self.classifier = classifier
+        validate_tree(config)   # a config built in code is checked as a loaded one is
         mode = config.roi.confirm_candidates
-        if mode not in ("live", "always", "never"):
-            raise TlrError(f"roi.confirm_candidates must be live, always or never, got {mode!r}")
         self._window_confirms = mode == "always" or (mode == "live" and live)
-        if config.roi.zoom < 1.0:
-            raise TlrError(f"roi.zoom must be >= 1, got {config.roi.zoom}")
-        if config.classifier.every < 1:
-            raise TlrError(f"classifier.every must be >= 1, got {config.classifier.every}")
-        if config.roi.max_windows_behind < 0:
-            raise TlrError(f"roi.max_windows_behind must be >= 0, got {config.roi.max_windows_behind}")
         self._fresh: set[int] = set()   # targets a detection of this very frame corrected or started
         self.tracker = MultiTracker(config=config.tracking, seed=config.seed)
         self.buffer = InterFrameBuffer(config.buffer)
@@ -99,7 +94,6 @@ class Recognizer:
         self.scene_cuts = 0
         self.jump_frames: list[int] = []        # frames a jump started a new scene on (cuts included)
         self._after_jump = False                # the next detection starts its boxes unconfirmed
-        self.unconfirmed: set[int] = set()      # targets started so, not yet found again
         self.lost: OrderedDict[int, LostTarget] = OrderedDict()   # ended by the buffer, may resume
         self.resumed = 0                        # targets resumed from the lost memory so far
         self._t = 0.0                           # the current frame's time, seconds
@@ -111,7 +105,7 @@ class Recognizer:
         it (the reading thread does, to schedule a detection on a jump); else measured here."""
         self._t = index / 30.0 if t is None else float(t)
         cut, jump = self._scene_cut(frame, t) if continuity is None else continuity
-        self._forget_lost(index, everything=jump)
+        self._forget_lost(everything=jump)
         if jump:   # never on the first frame
             self.scene_start = index
             self.scene_cuts += int(cut)
@@ -158,10 +152,9 @@ class Recognizer:
         decision = self.buffer.step(dets.xyxy, dets.score, then, det_index)
         probs = dets.data.get("class_probs")
         for tid, di in decision.corrections:
-            self.unconfirmed.discard(tid)
             if det_index == index:
                 self._fresh.add(tid)
-            self.targets[tid].corrected = det_index
+            self.targets[tid].corrected, self.targets[tid].confirmed = det_index, True
             box = dets.xyxy[di].copy()
             if tid in now and tid in then:
                 shift = xyxy_to_cxcywh(now[tid][None])[0, :2] - xyxy_to_cxcywh(then[tid][None])[0, :2]
@@ -238,8 +231,7 @@ class Recognizer:
             if not _usable(box):
                 continue
             self.tracker.correct(tid, frame, box, update_template=rc.update_template)
-            self.targets[tid].corrected = index
-            self.unconfirmed.discard(tid)
+            self.targets[tid].corrected, self.targets[tid].confirmed = index, True
             if rc.keeps_alive:
                 self.buffer.seen(tid)
             probs = d.data.get("class_probs")
@@ -284,7 +276,7 @@ class Recognizer:
             if self._too_small(box) or not _usable(box):
                 continue
             tid = self._start(seen, box, box, np.zeros(2, np.float32), None if probs is None else probs[di], index)
-            self.unconfirmed.add(tid)
+            self.targets[tid].confirmed = False
             self.buffer.provisional(tid)
             if det_index == index:
                 self._fresh.add(tid)
@@ -337,7 +329,7 @@ class Recognizer:
         while len(self.lost) > lc.max_targets:
             self.lost.popitem(last=False)
 
-    def _forget_lost(self, index: int, everything: bool = False) -> None:
+    def _forget_lost(self, everything: bool = False) -> None:
         if everything:
             self.lost.clear()
             return
@@ -401,7 +393,6 @@ class Recognizer:
         if lost:
             self._remember_lost(tid)
         self.tracker.remove(tid)
-        self.unconfirmed.discard(tid)
         self.targets.pop(tid, None)
 
     def output(self, index: int, t: float, frame: np.ndarray) -> Detections:
@@ -429,7 +420,7 @@ class Recognizer:
             st, fl, c = target.filter.update(t, probs, float(tconf))
             states.append(int(st)); flashing.append(fl); conf.append(c)
             ages.append(index - target.first_frame)
-        confirmed = np.array([int(t) not in self.unconfirmed for t in cur.track_id], bool)
+        confirmed = np.array([self.targets[int(t)].confirmed for t in cur.track_id], bool)
         return Detections(cur.xyxy, score=np.asarray(conf, np.float32), state=np.asarray(states, np.int8),
                           track_id=cur.track_id, flashing=np.asarray(flashing, bool),
                           data={"age": np.asarray(ages, np.int64), "confirmed": confirmed})

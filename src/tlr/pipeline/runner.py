@@ -27,6 +27,7 @@ from typing import Callable
 
 import numpy as np
 
+from tlr.config import validate_tree
 from tlr.errors import TlrError
 from tlr.io.sources import FrameSource
 from tlr.pipeline.config import PipelineConfig
@@ -138,10 +139,7 @@ class Pipeline:
     def __init__(self, config: PipelineConfig, detector: Callable[[np.ndarray], Detections], *, live: bool = False,
                  detector_only: bool = False, keep_frames: bool = False, source_fps: float | None = None,
                  classifier=None):
-        if config.detect_every < 1:
-            raise TlrError(f"detect_every must be >= 1, got {config.detect_every}")
-        if config.live_detect_every < 1:
-            raise TlrError(f"live_detect_every must be >= 1, got {config.live_detect_every}")
+        validate_tree(config)   # a config built in code is checked as a loaded one is
         self.cfg, self.detector, self.live = config, detector, live
         self.detector_only, self.keep_frames, self.source_fps = detector_only, keep_frames, source_fps
         if classifier is None:
