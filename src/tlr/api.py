@@ -46,12 +46,14 @@ class Light:
 @dataclass(frozen=True)
 class Result:
     """The lights of frame ``index`` (0-based) at time ``t`` (seconds); ``detections`` holds the
-    same as parallel arrays (``Detections``); ``frame`` is the BGR frame when ``run`` kept it."""
+    same as parallel arrays (``Detections``); ``frame`` is the BGR frame when ``run`` kept it;
+    ``stamp_ns``: a recording's frame stamp (ns since the epoch), else None."""
 
     index: int
     t: float
     detections: Detections
     frame: np.ndarray | None = None
+    stamp_ns: int | None = None
 
     @property
     def lights(self) -> list[Light]:
@@ -131,15 +133,18 @@ class Recognizer:
         return Result(i, t, rec.output(i, t, frame))
 
     def run(self, source, *, live: bool = False, keep_frames: bool = False,
-            source_fps: float | None = None) -> Iterator[Result]:
+            source_fps: float | None = None, topic: str | None = None) -> Iterator[Result]:
         """Yield the ``Result`` of every processed frame of ``source`` (a video file, a folder of
-        frames, a camera index, a stream URL, or a ``FrameSource``), in frame order. ``live``:
-        the newest frame only, paced at the source's rate (frames are dropped, as in a car).
-        Leaving the loop early stops the pipeline's threads."""
+        frames, a drive recording: ROS 1 ``.bag``, ROS 2 bag folder or ``.mcap``, with ``topic``
+        its image topic where it has several; a camera index, a stream URL, or a
+        ``FrameSource``), in frame order. ``live``: the newest frame only, paced at the source's
+        rate (a recording's own stamps; frames are dropped, as in a car). Leaving the loop early
+        stops the pipeline's threads."""
         from tlr.io.sources import FrameSource, open_source
         from tlr.pipeline.runner import Pipeline
 
-        src = source if isinstance(source, FrameSource) else open_source(str(source))
+        src = source if isinstance(source, FrameSource) else open_source(str(source), topic=topic)
+        stamp_of = src.stamp_ns if getattr(src, "timestamped", False) else (lambda i: None)
         pipe = Pipeline(self.config, self.detector, live=live, keep_frames=keep_frames, source_fps=source_fps,
                         classifier=self._classifier)
         done = object()
@@ -156,7 +161,7 @@ class Recognizer:
 
         def work() -> None:
             try:
-                pipe.run(src, lambda r: put(Result(r.index, r.t, r.lights, r.frame)))
+                pipe.run(src, lambda r: put(Result(r.index, r.t, r.lights, r.frame, stamp_of(r.index))))
             except BaseException as e:   # re-raised in the caller's thread
                 failure.append(e)
             finally:

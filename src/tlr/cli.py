@@ -37,6 +37,16 @@ def _positive_int(text: str) -> int:
     return v
 
 
+def _port(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number (0-65535), got {text!r}") from None
+    if not 0 <= v <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port number (0-65535), got {v}")
+    return v
+
+
 def _number(text: str) -> float:
     try:
         v = float(text)
@@ -541,20 +551,57 @@ def _print_run(r: dict) -> None:
 
 
 def _args_run(q) -> None:
-    q.add_argument("input", help="video file, folder of frames, camera index (0) or stream URL")
+    q.add_argument("input", help="video file, folder of frames, drive recording (ROS 1 .bag, ROS 2 bag folder, "
+                   ".mcap), camera index (0) or stream URL")
     q.add_argument("--out", required=True, help="output folder")
+    q.add_argument("--topic", help="a recording's image topic (default: its only one)")
     q.add_argument("--no-video", action="store_true", help="skip the annotated video")
+    q.add_argument("--mcap", action=argparse.BooleanOptionalAction, default=None,
+                   help="write lights.mcap for Foxglove (images, annotations, Autoware traffic lights; "
+                   "default: on for a recording)")
+    q.add_argument("--foxglove", nargs="?", type=_port, const=8765, metavar="PORT",
+                   help="serve the results live to Foxglove on ws://127.0.0.1:PORT (default port 8765; 0: any free)")
     _pipeline_args(q)
 
 
 def cmd_run(args) -> int:
     from tlr.pipeline.run import run_pipeline
 
+    def serving(port: int) -> None:
+        print(f"Foxglove live view: ws://127.0.0.1:{port} (Foxglove: Open connection, Foxglove WebSocket)",
+              file=sys.stderr, flush=True)
+
     cfg = _pipeline_config(args)
     r = run_pipeline(args.input, args.out, cfg, live=args.live, video=not args.no_video,
-                     source_fps=args.source_fps, progress=_Progress("frames"))
+                     source_fps=args.source_fps, progress=_Progress("frames"), topic=args.topic, mcap=args.mcap,
+                     foxglove_port=args.foxglove, serving=serving)
     _print_run(r)
     print("wrote " + ", ".join(r["files"]))
+    return 0
+
+
+def _args_inspect(q) -> None:
+    q.add_argument("recording", help="ROS 1 .bag, ROS 2 bag folder or .mcap file")
+    q.add_argument("--json", action="store_true", help="print JSON instead of a table")
+
+
+def cmd_inspect(args) -> int:
+    import json
+
+    from tlr.io.recording import inspect_recording
+
+    info = inspect_recording(args.recording)
+    if args.json:
+        print(json.dumps(info, indent=2))
+        return 0
+    print(f"{info['input']}: {info['messages']} messages, {info['duration_s']:.1f} s")
+    rows = [("topic", "type", "messages", "image", "rate")]
+    for t in info["topics"]:
+        size = "x".join(map(str, t["image_size"])) if "image_size" in t else ""
+        rows.append((t["topic"], t["type"], str(t["count"]), size, f"{t['rate_hz']:.1f} Hz" if "rate_hz" in t else ""))
+    widths = [max(len(r[k]) for r in rows) for k in range(5)]
+    for r in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
     return 0
 
 
@@ -677,7 +724,10 @@ COMMANDS = [
     ("ev", "detection", "precision/recall/F1/AP of the detector on labelled images", _args_eval_detection, cmd_eval_detection),
     ("ev", "classifier", "accuracy of the state classifier on labelled boxes or a folder of crops", _args_eval_classifier, cmd_eval_classifier),
     ("ev", "tracking", "single-target tracking protocol (paper 3.3)", _args_eval_tracking, cmd_eval_tracking),
-    ("sub", "run", "recognise traffic lights in a video, folder of frames, camera or stream", _args_run, cmd_run),
+    ("sub", "run", "recognise traffic lights in a video, folder of frames, drive recording, camera or stream",
+     _args_run, cmd_run),
+    ("sub", "inspect", "list a drive recording's topics, types, message counts, duration and image sizes",
+     _args_inspect, cmd_inspect),
     ("ev", "pipeline", "whole-system precision/recall/FPS/state accuracy (paper Table 6)", _args_eval_pipeline, cmd_eval_pipeline),
     ("sub", "config", "write the default pipeline config, every field commented", _args_config, cmd_config),
     ("sub", "demo", "the embedded default: a synthetic clip through the whole pipeline", _args_demo, cmd_demo),

@@ -162,3 +162,32 @@ class Detections:
     @property
     def states(self) -> list[LightState]:
         return [LightState(int(s)) for s in self.state]
+
+    def to_supervision(self):
+        """A ``supervision.Detections``: ``class_id`` = the ``LightState`` value, ``confidence`` =
+        score, ``tracker_id`` = track id (None when no box has one), ``data`` = ``flashing``,
+        ``state`` names and the extras here. Needs ``pip install supervision``."""
+        import supervision as sv
+
+        data = {"flashing": self.flashing.copy(), "state": np.array([s.label for s in self.states], dtype=object),
+                **{k: v.copy() for k, v in self.data.items()}}
+        tracked = bool(len(self)) and bool(np.all(self.track_id >= 0))
+        return sv.Detections(xyxy=self.xyxy.copy(), confidence=self.score.copy(), class_id=self.state.astype(int),
+                             tracker_id=self.track_id.copy() if tracked else None, data=data)
+
+    @classmethod
+    def from_supervision(cls, detections) -> "Detections":
+        """From a ``supervision.Detections``: its ``class_id`` read as ``LightState`` values
+        (None: UNKNOWN; use ``tlr.DETECTOR_CLASSES`` order for a model of your own),
+        ``confidence`` (None: 1), ``tracker_id`` (None: -1), ``data["flashing"]``; other ``data``
+        entries are kept."""
+        n = len(detections)
+        state = detections.class_id
+        if state is not None:
+            state = np.asarray(state, dtype=np.int64)
+            bad = ~np.isin(state, [int(s) for s in LightState])
+            if bad.any():
+                raise ValueError(f"class_id {int(state[bad][0])} is not a LightState value (0-{max(LightState).value})")
+        data = {k: np.asarray(v) for k, v in detections.data.items() if k not in ("flashing", "state")}
+        return cls(xyxy=np.asarray(detections.xyxy, np.float32).reshape(n, 4), score=detections.confidence,
+                   state=state, track_id=detections.tracker_id, flashing=detections.data.get("flashing"), data=data)

@@ -1,4 +1,5 @@
-"""Frame sources: a video file, a folder of frames (sorted by name), a camera index, a stream URL.
+"""Frame sources: a video file, a folder of frames (sorted by name), a camera index, a stream URL;
+drive recordings (bags, MCAP) in ``tlr.io.recording``.
 
 ``open_source(spec)`` picks the kind; iterating a source yields ``(index, timestamp_s, frame)``
 with BGR uint8 frames. Defined behaviour on bad input:
@@ -150,13 +151,21 @@ class VideoSource(FrameSource):
         self.cap.release()
 
 
-def open_source(spec: str, fps: float = 30.0) -> FrameSource:
-    """A camera index (``"0"``), a URL (``rtsp://...``, ``http://...``), a folder or a video file."""
+def open_source(spec: str, fps: float = 30.0, topic: str | None = None) -> FrameSource:
+    """A camera index (``"0"``), a URL (``rtsp://...``, ``http://...``), a drive recording (ROS 1
+    ``.bag``, ROS 2 bag folder, ``.mcap``; ``topic`` picks its image topic), a folder of frames or
+    a video file."""
+    from tlr.io.recording import RecordingSource, is_recording
+
+    path = Path(spec)
+    if path.exists() and is_recording(path):
+        return RecordingSource(path, topic)
+    if topic is not None:
+        raise TlrError(f"--topic is for drive recordings (.bag, .mcap, ROS 2 bag folders); {spec} is not one")
     if spec.isdigit():
         return VideoSource(int(spec), is_file=False)
     if "://" in spec:
         return VideoSource(spec, is_file=False)
-    path = Path(spec)
     if not path.exists():
         raise TlrError(f"input not found: {path}")
     if path.is_dir():

@@ -46,7 +46,7 @@ def ros_elements(state: LightState, flashing: bool, confidence: float) -> list[d
     return [{"color": 0, "shape": 0, "status": 0, "confidence": confidence}]
 
 
-def frame_record(index: int, t: float, lights: Detections) -> dict:
+def frame_record(index: int, t: float, lights: Detections, stamp_ns: int | None = None) -> dict:
     out = []
     ages = lights.data.get("age", np.zeros(len(lights), np.int64))
     confirmed = lights.data.get("confirmed", np.ones(len(lights), bool))
@@ -57,7 +57,10 @@ def frame_record(index: int, t: float, lights: Detections) -> dict:
         out.append({"id": int(tid), "box": [round(float(v), 1) for v in box], "state": state.label,
                     "flashing": bool(fl), "confidence": c, "age": int(age), "confirmed": bool(ok),
                     "elements": ros_elements(state, bool(fl), c)})
-    return {"frame": index, "timestamp": round(t, 4), "lights": out}
+    rec = {"frame": index, "timestamp": round(t, 4), "lights": out}
+    if stamp_ns is not None:   # a recording's frame: its own stamp, ns since the epoch
+        rec["stamp_ns"] = int(stamp_ns)
+    return rec
 
 
 def annotate(frame: np.ndarray, lights: Detections, fps: float | None = None) -> np.ndarray:
@@ -74,9 +77,11 @@ def annotate(frame: np.ndarray, lights: Detections, fps: float | None = None) ->
 
 class Outputs:
     """Writers for one run into ``folder``: ``lights.jsonl``, ``tracks.mot.txt``, ``annotated.mp4``
-    (optional) and ``summary.json``."""
+    (optional), ``lights.mcap`` (optional, ``tlr.pipeline.foxglove_out``) and ``summary.json``;
+    ``foxglove_port`` serves the MCAP's topics live as well."""
 
-    def __init__(self, folder: str | Path, *, video: bool, fps: float):
+    def __init__(self, folder: str | Path, *, video: bool, fps: float, mcap: bool = False,
+                 foxglove_port: int | None = None):
         self.folder = Path(folder)
         if self.folder.exists() and not self.folder.is_dir():
             raise TlrError(f"output {self.folder} exists and is not a folder")
@@ -90,9 +95,21 @@ class Outputs:
         self.video_codec: str | None = None   # h264 or mp4v, once the first frame is written
         self.frames = 0
         self._t_start = None
+        self.foxglove = None
+        if mcap or foxglove_port is not None:
+            from tlr.pipeline.foxglove_out import FoxgloveOutput
+            try:
+                self.foxglove = FoxgloveOutput(self.tmpdir / "lights.mcap" if mcap else None, foxglove_port)
+            except BaseException:
+                self.discard()
+                raise
 
-    def write(self, index: int, t: float, lights: Detections, frame: np.ndarray | None, fps_now: float | None) -> None:
-        self.jsonl.write(json.dumps(frame_record(index, t, lights)) + "\n")
+    def write(self, index: int, t: float, lights: Detections, frame: np.ndarray | None, fps_now: float | None,
+              stamp_ns: int | None = None) -> None:
+        record = frame_record(index, t, lights, stamp_ns)
+        self.jsonl.write(json.dumps(record) + "\n")
+        if self.foxglove is not None:
+            self.foxglove.write(int(round(t * 1e9)) if stamp_ns is None else stamp_ns, record["lights"], frame)
         for box, tid, conf in zip(lights.xyxy, lights.track_id, lights.score):
             x1, y1, x2, y2 = (float(v) for v in box)
             # MOT: frame (1-based), id, left, top, width, height, confidence, x, y, z
@@ -112,13 +129,16 @@ class Outputs:
         if self.writer is not None:
             self.writer.close()
             self.writer = None
+        if self.foxglove is not None:
+            self.foxglove.close()
+            self.foxglove = None
 
     def commit(self, summary: dict) -> list[Path]:
         """Close, write the summary, move every file into the folder."""
         self._close()
         (self.tmpdir / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
         moved = []
-        for name in ("lights.jsonl", "tracks.mot.txt", "annotated.mp4", "summary.json"):
+        for name in ("lights.jsonl", "tracks.mot.txt", "annotated.mp4", "lights.mcap", "summary.json"):
             src = self.tmpdir / name
             if src.exists():
                 os.replace(src, self.folder / name)

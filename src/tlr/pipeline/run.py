@@ -28,17 +28,28 @@ def make_detector(cfg: PipelineConfig):
 
 def run_pipeline(input_spec: str, out: str | Path, config: PipelineConfig = PipelineConfig(), *, live: bool = False,
                  video: bool = True, detector=None, source_fps: float | None = None,
-                 progress: Callable[[int, int | None], None] | None = None) -> dict:
-    """Run on ``input_spec`` (video file, folder, camera index, URL) and write the outputs to
-    ``out``. Returns the summary (also written as ``summary.json``)."""
-    source = open_source(input_spec)
+                 progress: Callable[[int, int | None], None] | None = None, topic: str | None = None,
+                 mcap: bool | None = None, foxglove_port: int | None = None,
+                 serving: Callable[[int], None] | None = None) -> dict:
+    """Run on ``input_spec`` (video file, folder, camera index, URL, drive recording; ``topic``
+    picks a recording's image topic) and write the outputs to ``out``. ``mcap``: also write
+    ``lights.mcap`` (None: when the input is a recording); ``foxglove_port``: serve the same
+    topics live on 127.0.0.1 (0: any free port), ``serving(port)`` is told which. Returns the
+    summary (also written as ``summary.json``)."""
+    source = open_source(input_spec, topic=topic)
+    recording = bool(getattr(source, "timestamped", False))
+    mcap = recording if mcap is None else mcap
     try:
         det = detector or make_detector(config)
-        pipe = Pipeline(config, det, live=live, keep_frames=video, source_fps=source_fps)   # checks the config
-        outputs = Outputs(out, video=video, fps=source.fps)
+        pipe = Pipeline(config, det, live=live, keep_frames=video or mcap or foxglove_port is not None,
+                        source_fps=source_fps)   # checks the config
+        outputs = Outputs(out, video=video, fps=source.fps, mcap=mcap, foxglove_port=foxglove_port)
     except BaseException:
         source.close()
         raise
+    if serving is not None and outputs.foxglove is not None and outputs.foxglove.port is not None:
+        serving(outputs.foxglove.port)
+    stamp_of = source.stamp_ns if recording else (lambda i: None)
     states: Counter = Counter()
     ids: set[int] = set()
     flashing_ids: set[int] = set()
@@ -47,7 +58,7 @@ def run_pipeline(input_spec: str, out: str | Path, config: PipelineConfig = Pipe
     def on_result(r: FrameResult) -> None:
         elapsed = time.perf_counter() - t0
         fps_now = (outputs.frames + 1) / elapsed if elapsed > 0 else None
-        outputs.write(r.index, r.t, r.lights, r.frame, fps_now)
+        outputs.write(r.index, r.t, r.lights, r.frame, fps_now, stamp_of(r.index))
         for tid, st, fl in zip(r.lights.track_id, r.lights.state, r.lights.flashing):
             ids.add(int(tid))
             states[LightState(int(st)).label] += 1
@@ -65,6 +76,8 @@ def run_pipeline(input_spec: str, out: str | Path, config: PipelineConfig = Pipe
               "detector_backend": getattr(det, "backend", None),
               "classifier_backend": getattr(pipe.classifier, "backend", None), "tracks": len(ids),
               "flashing_tracks": len(flashing_ids), "light_frames_by_state": dict(states),
-              "video_codec": outputs.video_codec}
+              "video_codec": outputs.video_codec,
+              "recording": {"topic": source.topic, "type": source.msgtype, "start_stamp_ns": source.t0_ns,
+                            "end_stamp_ns": source.stamp_ns(source.frame_count - 1)} if recording else None}
     result["files"] = [str(p) for p in outputs.commit(result)]
     return result

@@ -254,6 +254,7 @@ class _LiveRun:
         self.pipe, self.source, self.summary, self.rec, self.out_q = pipe, source, summary, rec, out_q
         cfg = self.cfg = pipe.cfg
         self.pace = source.fps if pipe.source_fps is None else pipe.source_fps
+        self.by_stamps = getattr(source, "timestamped", False) and pipe.source_fps is None
         self.slot = _Slot()
         self.det_results: queue.Queue = queue.Queue()
         self.gap = cfg.live_detect_every
@@ -281,7 +282,9 @@ class _LiveRun:
             for item in self.pipe._timed_frames(self.source, self.summary, lazy=self.lazy):
                 self.slot.put(item)
                 if self.pace > 0:  # offer frames at the source's rate, as a camera would
-                    wait = start + (item[0] + 1) / self.pace - time.monotonic()
+                    # a recording by its own stamps (unless a rate is forced), others by index
+                    due = item[1] + 1 / self.pace if self.by_stamps else (item[0] + 1) / self.pace
+                    wait = start + due - time.monotonic()
                     if wait > 0:
                         stop.wait(wait)
         finally:
