@@ -559,6 +559,8 @@ def _args_run(q) -> None:
     q.add_argument("--mcap", action=argparse.BooleanOptionalAction, default=None,
                    help="write lights.mcap for Foxglove (images, annotations, Autoware traffic lights; "
                    "default: on for a recording)")
+    q.add_argument("--ros2-bag", action="store_true", help="also write the ROS topics as a ROS 2 bag in OUT/ros2 "
+                   "(for ros2 bag play)")
     q.add_argument("--foxglove", nargs="?", type=_port, const=8765, metavar="PORT",
                    help="serve the results live to Foxglove on ws://127.0.0.1:PORT (default port 8765; 0: any free)")
     _pipeline_args(q)
@@ -574,7 +576,7 @@ def cmd_run(args) -> int:
     cfg = _pipeline_config(args)
     r = run_pipeline(args.input, args.out, cfg, live=args.live, video=not args.no_video,
                      source_fps=args.source_fps, progress=_Progress("frames"), topic=args.topic, mcap=args.mcap,
-                     foxglove_port=args.foxglove, serving=serving)
+                     foxglove_port=args.foxglove, ros2_bag=args.ros2_bag, serving=serving)
     _print_run(r)
     print("wrote " + ", ".join(r["files"]))
     return 0

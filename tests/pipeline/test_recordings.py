@@ -234,6 +234,29 @@ def test_recording_to_mcap_for_foxglove_and_autoware(tmp_path, synth_recording):
     cv2.imwrite(str(tmp_path / "from_mcap.png"), img)
 
 
+def test_ros2_bag_for_ros2_bag_play(tmp_path, synth_recording):
+    """--ros2-bag: the ROS topics alone as a standard ROS 2 bag (metadata.yaml + MCAP storage),
+    which a ROS reader (rosbags, strict about the ros2 profile) opens and decodes."""
+    from rosbags.highlevel import AnyReader
+
+    path, samples, stamps = synth_recording
+    run_pipeline(str(path), tmp_path / "out", PipelineConfig(), detector=OracleDetector(samples), video=False,
+                 ros2_bag=True)
+    records = [json.loads(line) for line in (tmp_path / "out" / "lights.jsonl").read_text().splitlines()]
+    bag = tmp_path / "out" / "ros2"
+    assert (bag / "metadata.yaml").is_file()
+    with AnyReader([bag]) as reader:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        assert types == {"/tlr/image": "sensor_msgs/msg/CompressedImage",
+                         "/tlr/traffic_lights": "autoware_perception_msgs/msg/TrafficLightGroupArray",
+                         "/tlr/rois": "tier4_perception_msgs/msg/TrafficLightRoiArray"}
+        conns = [c for c in reader.connections if c.topic == "/tlr/traffic_lights"]
+        got = [(t, reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages(connections=conns)]
+    assert [t for t, _ in got] == stamps
+    assert [[g.traffic_light_group_id for g in m.traffic_light_groups] for _, m in got] == \
+        [[lt["id"] for lt in r["lights"]] for r in records]
+
+
 def test_mcap_off_and_on(tmp_path, synth_recording, synth_clip):
     path, samples, _ = synth_recording
     run_pipeline(str(path), tmp_path / "a", PipelineConfig(), detector=OracleDetector(samples), mcap=False, video=False)

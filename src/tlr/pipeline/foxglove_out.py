@@ -12,6 +12,10 @@ Topics, every message stamped with its frame's stamp (a recording's own, else ``
   ``FLASHING`` for a flashing light;
 * ``/tlr/rois``: ``tier4_perception_msgs/msg/TrafficLightRoiArray``: each light's box,
   ``traffic_light_id`` = the same track id.
+
+``Ros2BagOutput`` writes the ROS topics alone as a ROS 2 bag (MCAP storage, ``metadata.yaml``,
+written by ``rosbags``), with the frames as ``sensor_msgs/msg/CompressedImage``: what ``ros2 bag
+play`` takes, since ROS 2 has no type for the Foxglove protobuf schemas of ``lights.mcap``.
 """
 
 from __future__ import annotations
@@ -115,3 +119,37 @@ class FoxgloveOutput:
         if self.server is not None:
             self.server.stop()
             self.server = None
+
+
+class Ros2BagOutput:
+    """A ROS 2 bag at ``folder``: ``/tlr/image`` (``sensor_msgs/msg/CompressedImage``, JPEG),
+    ``/tlr/traffic_lights`` and ``/tlr/rois`` as above; ``write`` each frame; ``close``."""
+
+    def __init__(self, folder: str | Path, jpeg_quality: int = 85):
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        self.ts = ros_msgs.typestore()
+        self.quality = int(jpeg_quality)
+        self.writer = Writer(Path(folder), version=8, storage_plugin=StoragePlugin.MCAP)
+        self.writer.open()
+        self.image = self.writer.add_connection(TOPICS[0], "sensor_msgs/msg/CompressedImage", typestore=self.ts)
+        self.lights = self.writer.add_connection(TOPICS[2], ros_msgs.TRAFFIC_LIGHTS, typestore=self.ts)
+        self.rois = self.writer.add_connection(TOPICS[3], ros_msgs.ROIS, typestore=self.ts)
+
+    def write(self, stamp_ns: int, lights: list[dict], frame: np.ndarray | None) -> None:
+        T = self.ts.types
+        stamp_ns = int(stamp_ns)
+        shape = frame.shape if frame is not None else (720, 1280)
+        if frame is not None:
+            ok, jpg = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, self.quality])
+            stamp = T["builtin_interfaces/msg/Time"](sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
+            msg = T["sensor_msgs/msg/CompressedImage"](header=T["std_msgs/msg/Header"](stamp=stamp, frame_id=FRAME_ID),
+                                                       format="jpeg", data=jpg.reshape(-1))
+            self.writer.write(self.image, stamp_ns, self.ts.serialize_cdr(msg, "sensor_msgs/msg/CompressedImage"))
+        self.writer.write(self.lights, stamp_ns, ros_msgs.traffic_lights_cdr(stamp_ns, lights))
+        self.writer.write(self.rois, stamp_ns, ros_msgs.rois_cdr(stamp_ns, FRAME_ID, lights, shape[1], shape[0]))
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -77,11 +78,11 @@ def annotate(frame: np.ndarray, lights: Detections, fps: float | None = None) ->
 
 class Outputs:
     """Writers for one run into ``folder``: ``lights.jsonl``, ``tracks.mot.txt``, ``annotated.mp4``
-    (optional), ``lights.mcap`` (optional, ``tlr.pipeline.foxglove_out``) and ``summary.json``;
-    ``foxglove_port`` serves the MCAP's topics live as well."""
+    (optional), ``lights.mcap`` and the ROS 2 bag ``ros2/`` (optional, ``tlr.pipeline.foxglove_out``)
+    and ``summary.json``; ``foxglove_port`` serves the MCAP's topics live as well."""
 
     def __init__(self, folder: str | Path, *, video: bool, fps: float, mcap: bool = False,
-                 foxglove_port: int | None = None):
+                 foxglove_port: int | None = None, ros2_bag: bool = False):
         self.folder = Path(folder)
         if self.folder.exists() and not self.folder.is_dir():
             raise TlrError(f"output {self.folder} exists and is not a folder")
@@ -95,21 +96,26 @@ class Outputs:
         self.video_codec: str | None = None   # h264 or mp4v, once the first frame is written
         self.frames = 0
         self._t_start = None
-        self.foxglove = None
-        if mcap or foxglove_port is not None:
-            from tlr.pipeline.foxglove_out import FoxgloveOutput
-            try:
+        self.foxglove = self.ros2 = None
+        try:
+            if mcap or foxglove_port is not None:
+                from tlr.pipeline.foxglove_out import FoxgloveOutput
                 self.foxglove = FoxgloveOutput(self.tmpdir / "lights.mcap" if mcap else None, foxglove_port)
-            except BaseException:
-                self.discard()
-                raise
+            if ros2_bag:
+                from tlr.pipeline.foxglove_out import Ros2BagOutput
+                self.ros2 = Ros2BagOutput(self.tmpdir / "ros2")
+        except BaseException:
+            self.discard()
+            raise
 
     def write(self, index: int, t: float, lights: Detections, frame: np.ndarray | None, fps_now: float | None,
               stamp_ns: int | None = None) -> None:
         record = frame_record(index, t, lights, stamp_ns)
         self.jsonl.write(json.dumps(record) + "\n")
-        if self.foxglove is not None:
-            self.foxglove.write(int(round(t * 1e9)) if stamp_ns is None else stamp_ns, record["lights"], frame)
+        stamp = int(round(t * 1e9)) if stamp_ns is None else stamp_ns
+        for sink in (self.foxglove, self.ros2):
+            if sink is not None:
+                sink.write(stamp, record["lights"], frame)
         for box, tid, conf in zip(lights.xyxy, lights.track_id, lights.score):
             x1, y1, x2, y2 = (float(v) for v in box)
             # MOT: frame (1-based), id, left, top, width, height, confidence, x, y, z
@@ -132,15 +138,20 @@ class Outputs:
         if self.foxglove is not None:
             self.foxglove.close()
             self.foxglove = None
+        if self.ros2 is not None:
+            self.ros2.close()
+            self.ros2 = None
 
     def commit(self, summary: dict) -> list[Path]:
         """Close, write the summary, move every file into the folder."""
         self._close()
         (self.tmpdir / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
         moved = []
-        for name in ("lights.jsonl", "tracks.mot.txt", "annotated.mp4", "lights.mcap", "summary.json"):
+        for name in ("lights.jsonl", "tracks.mot.txt", "annotated.mp4", "lights.mcap", "ros2", "summary.json"):
             src = self.tmpdir / name
             if src.exists():
+                if src.is_dir() and (self.folder / name).is_dir():   # a bag folder from an earlier run
+                    shutil.rmtree(self.folder / name)
                 os.replace(src, self.folder / name)
                 moved.append(self.folder / name)
         self.discard()
@@ -149,8 +160,6 @@ class Outputs:
     def discard(self) -> None:
         self._close()
         if self.tmpdir.exists():
-            for p in self.tmpdir.iterdir():
-                p.unlink()
-            self.tmpdir.rmdir()
+            shutil.rmtree(self.tmpdir)
         if self._created and self.folder.is_dir() and not any(self.folder.iterdir()):
             self.folder.rmdir()

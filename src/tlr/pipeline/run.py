@@ -29,11 +29,12 @@ def make_detector(cfg: PipelineConfig):
 def run_pipeline(input_spec: str, out: str | Path, config: PipelineConfig = PipelineConfig(), *, live: bool = False,
                  video: bool = True, detector=None, source_fps: float | None = None,
                  progress: Callable[[int, int | None], None] | None = None, topic: str | None = None,
-                 mcap: bool | None = None, foxglove_port: int | None = None,
+                 mcap: bool | None = None, foxglove_port: int | None = None, ros2_bag: bool = False,
                  serving: Callable[[int], None] | None = None) -> dict:
     """Run on ``input_spec`` (video file, folder, camera index, URL, drive recording; ``topic``
     picks a recording's image topic) and write the outputs to ``out``. ``mcap``: also write
-    ``lights.mcap`` (None: when the input is a recording); ``foxglove_port``: serve the same
+    ``lights.mcap`` (None: when the input is a recording); ``ros2_bag``: the ROS topics as a ROS 2
+    bag in ``out/ros2``; ``foxglove_port``: serve the same
     topics live on 127.0.0.1 (0: any free port), ``serving(port)`` is told which. Returns the
     summary (also written as ``summary.json``)."""
     source = open_source(input_spec, topic=topic)
@@ -41,9 +42,9 @@ def run_pipeline(input_spec: str, out: str | Path, config: PipelineConfig = Pipe
     mcap = recording if mcap is None else mcap
     try:
         det = detector or make_detector(config)
-        pipe = Pipeline(config, det, live=live, keep_frames=video or mcap or foxglove_port is not None,
+        pipe = Pipeline(config, det, live=live, keep_frames=video or mcap or ros2_bag or foxglove_port is not None,
                         source_fps=source_fps)   # checks the config
-        outputs = Outputs(out, video=video, fps=source.fps, mcap=mcap, foxglove_port=foxglove_port)
+        outputs = Outputs(out, video=video, fps=source.fps, mcap=mcap, foxglove_port=foxglove_port, ros2_bag=ros2_bag)
     except BaseException:
         source.close()
         raise
