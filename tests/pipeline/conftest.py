@@ -52,3 +52,13 @@ def flashing_clip(tmp_path_factory):
     write_synth(SynthConfig(width=640, height=360, frames=150, seed=8, flashing_prob=1.0, vibration_deg=0.05,
                             speed_mps=(3.0, 4.0), occlusion_prob=0.0), out)
     return out, read_dataset(out / "labels.csv")
+
+
+@pytest.fixture(scope="session")
+def flashing_clip_720(tmp_path_factory):
+    """The flashing drive at a dash-cam's 1280x720: its lights are 4-5 px wide, enough for a dark
+    lamp to be told from a lit one (at 640x360 they are 2 px)."""
+    out = tmp_path_factory.mktemp("flash720")
+    write_synth(SynthConfig(width=1280, height=720, frames=150, seed=8, flashing_prob=1.0, vibration_deg=0.05,
+                            speed_mps=(3.0, 4.0), occlusion_prob=0.0), out)
+    return out, read_dataset(out / "labels.csv")

@@ -222,10 +222,14 @@ class LitOnlyDetector(OracleDetector):
         return d[probs.argmax(1) != 3] if len(d) else d
 
 
-def test_flashing_light_seen_only_when_lit_keeps_one_id_and_is_reported_flashing(flashing_clip):
-    from tlr.boxes import iou_matrix
+def test_flashing_light_seen_only_when_lit_keeps_one_id_and_is_reported_flashing(flashing_clip_720):
+    """The detector never sees the light's dark phases: one id across five cycles, flashing from
+    the second cycle on, never GREEN; from the second dark phase on (a light found in under half a
+    second of lit frames is not held: dark_hold.min_hits) the light is reported through its dark
+    phases."""
+    from tlr.boxes import centre_distance
 
-    folder, samples = flashing_clip
+    folder, samples = flashing_clip_720
     cfg = PipelineConfig(classifier=ClassifierRunConfig(enabled=False))
     out, _ = collect(Pipeline(cfg, LitOnlyDetector(samples)), FolderSource(folder / "frames"))
     # the light followed longest: its ground-truth track, and the output ids that cover it
@@ -236,22 +240,40 @@ def test_flashing_light_seen_only_when_lit_keeps_one_id_and_is_reported_flashing
     longest = max(tracks, key=lambda t: len(tracks[t]))
     ids, flashing, states = set(), [], []
     first = None
+    dark_seen, dark_unflashing = [], []   # per dark-phase frame: the light reported; its state when not flashing
+    phase, was_lit = 0, False             # dark phases after a lit one so far
     for k in tracks[longest]:
         s, r = samples[k], out[k]
-        gt = s.boxes[[int(t) == longest for t in s.track_ids]]
-        if len(r.lights) == 0:
-            continue
-        j = int(iou_matrix(gt, r.lights.xyxy)[0].argmax())
-        if iou_matrix(gt, r.lights.xyxy)[0, j] < 0.3:
+        mine = [int(t) == longest for t in s.track_ids]
+        gt = s.boxes[mine]
+        dark = LightState(int(s.states[mine][0])) is LightState.OFF
+        phase += int(dark and was_lit)
+        was_lit = not dark
+        dark = dark and phase >= 2
+        # the nearest light within a height of it (a 6 px light's IoU swings with a pixel)
+        d = centre_distance(gt, r.lights.xyxy)[0] if len(r.lights) else np.zeros(0)
+        j = int(d.argmin()) if len(d) else -1
+        if j < 0 or d[j] > max(float(gt[0, 3] - gt[0, 1]), 2.0):
+            if dark:
+                dark_seen.append(False)
             continue
         ids.add(int(r.lights.track_id[j]))
         first = r.t if first is None else first
+        if dark:
+            dark_seen.append(True)
+            if not r.lights.flashing[j]:
+                dark_unflashing.append(LightState(int(r.lights.state[j])))
         if r.t - first > 2.0:   # after two cycles
             flashing.append(bool(r.lights.flashing[j]))
             states.append(LightState(int(r.lights.state[j])))
     assert len(ids) == 1, ids
     assert flashing and np.mean(flashing) >= 0.9, np.mean(flashing)
     assert LightState.GREEN not in states
+    # the dark phases: the light is there (held, not lost), flashing (its lit colour) once that is
+    # known; a dark frame not yet flagged flashing is never GREEN (test_recognizer's dark-head test
+    # checks OFF frame by frame where no flashing is known)
+    assert dark_seen and np.mean(dark_seen) >= 0.9, np.mean(dark_seen)
+    assert LightState.GREEN not in dark_unflashing, dark_unflashing
 
 
 def test_identity_metrics_come_from_motmetrics(synth_clip, flashing_clip):

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from tlr.errors import TlrError
-from tlr.pipeline.config import LostConfig, PipelineConfig, RoiConfig
+from tlr.pipeline.config import DarkHoldConfig, LostConfig, PipelineConfig, RoiConfig
 from tlr.pipeline.recognizer import Recognizer
 from tlr.types import Detections, LightState
 
@@ -415,3 +415,51 @@ def test_two_heads_side_by_side_keep_their_ids_through_a_shared_dark_phase():
         return {("left" if b[0] < 160 else "right"): int(t) for b, t in zip(o.xyxy, o.track_id)}
     before, after = ids_by_side(outs[20]), ids_by_side(outs[80])
     assert set(before) == {"left", "right"} and before == after and rec.resumed == 2
+
+
+def dark_head(x: int) -> np.ndarray:
+    """The head of ``frame_with_light`` with its lamp dark."""
+    f = np.full((240, 320, 3), 110, np.uint8)
+    f[100:130, x:x + 12] = (25, 25, 25)
+    f[102:111, x + 2:x + 10] = (45, 45, 50)
+    return f
+
+
+EMPTY = Detections(np.zeros((0, 4), np.float32), data={"class_probs": np.zeros((0, 4), np.float32)})
+
+
+def test_a_head_whose_lamps_go_dark_stays_a_target_reported_off():
+    """Lit red for 1 s, dark for 1.6 s (no detection finds the dark head), red again: one id all
+    along, present in every dark frame and reported OFF there once the state filter has switched;
+    without the dark hold the light is absent from the gap."""
+    frames = [frame_with_light(150)] * 30 + [dark_head(150)] * 48 + [frame_with_light(150)] * 30
+    dets_at = lambda i: det(150) if i < 30 or i >= 78 else EMPTY   # noqa: E731
+    rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)))
+    outs = _run(rec, frames, dets_at)
+    ids = {int(t) for o in outs[5:] for t in o.track_id}
+    assert len(ids) == 1, ids
+    assert all(len(o) == 1 for o in outs[5:])                       # never missing, never doubled
+    dark = [o.states[0] for o in outs[30:78]]
+    assert dark[-30:] == [LightState.OFF] * 30, dark                # the dark head is an observation: OFF
+    assert outs[-1].states == [LightState.RED]
+    assert abs(float(outs[60].xyxy[0][0]) - 149) <= 2               # held where the head is
+
+    off = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False), dark_hold=DarkHoldConfig(enabled=False)))
+    outs = _run(off, frames, dets_at)
+    assert any(len(o) == 0 for o in outs[30:78])
+
+
+def test_a_dark_hold_is_bounded_and_needs_the_head():
+    """Dark for 4 s: held at most dark_hold.max_s (2 s) after the buffer would have ended it, then
+    gone; and a lit head replaced by a plain surface is not held at all."""
+    rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)))
+    frames = [frame_with_light(150)] * 30 + [dark_head(150)] * 120
+    outs = _run(rec, frames, lambda i: det(150) if i < 30 else EMPTY)
+    present = [k for k in range(30, 150) if len(outs[k])]
+    assert present and max(present) <= 30 + 9 + 61 and len(outs[-1]) == 0   # misses (<= 9 frames) + 2 s
+    assert max(present) >= 30 + 60                                          # ... and held >= 1.5 s + misses
+
+    plain = np.full((240, 320, 3), 110, np.uint8)
+    rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)))
+    outs = _run(rec, [frame_with_light(150)] * 30 + [plain] * 40, lambda i: det(150) if i < 30 else EMPTY)
+    assert all(len(o) == 0 for o in outs[45:])

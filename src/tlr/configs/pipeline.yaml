@@ -48,6 +48,15 @@ lost:                      # a target the buffer ends is remembered; a new one t
   max_size_ratio: 2.0      # ... heights within this factor ...
   min_similarity: 0.6      # ... and texture (LBP, Bhattacharyya) at least this alike ...
   texture_min_px: 12.0     # ... for lights this tall or taller (smaller: place and size decide)
+dark_hold:                 # a lit light the buffer would end is held (OFF) while its head is still there
+  enabled: true
+  max_s: 2.0               # at most this long
+  min_hits: 6              # only a light this many detections or windows found (not a false detection's short track)
+  min_darkening: 30.0      # its box's brightest pixels this much darker (0..255) than the brightest found: a lamp went dark
+  min_contrast: 8.0        # grey std of the box and its surround: a housing, not a plain surface
+  min_correlation: 0.6     # that grey look, each frame, correlates at least this with the hold's first
+  min_similarity: 0.7      # its texture (LBP, Bhattacharyya) at least this alike to the template ...
+  texture_min_px: 12.0     # ... for lights this tall or taller (smaller: darkness and place decide)
 colour:
   hue_weight: 0.25         # cue exponents, measured in benchmarks/results/colour_cues.md
   position_weight: 0.0

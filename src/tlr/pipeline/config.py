@@ -116,6 +116,38 @@ class LostConfig:
 
 
 @dataclass(frozen=True)
+class DarkHoldConfig:
+    """A target outlives its lamps (ours): a confirmed light that was lit and that the buffer would
+    end is *held* where it was (moved on at its last motion) while the head is still there: its
+    lamps read dark (no lit colour), it stands out from its surround (contrast) and its texture
+    (LBP histograms, Bhattacharyya) still matches its template. Each frame it is found again by
+    the grey look of the head and its surround as the hold began (normalised cross-correlation
+    within half a height), which also follows a moving camera. A held light is an observation,
+    OFF, not a miss: its state filter sees the dark
+    frames, so flashing is one track. A detection or a window that finds it again ends the hold;
+    so do ``max_s``, the head leaving the frame or its look no longer matching (the target then
+    ends, into the lost memory)."""
+
+    enabled: bool = True
+    max_s: float = 2.0                # held at most this long (the issue asks >= 1.5 s)
+    min_hits: int = 6                 # only a target that this many detections or windows found (a false
+                                      # detection's short track is not held)
+    min_darkening: float = 30.0       # its box's brightest pixels (95th percentile, 0..255) at least this much darker
+                                      # than the brightest a detection found them: a lamp went dark there (measured on
+                                      # the synthetic drives: false detections' tracks darken by <= 25, dim synthetic
+                                      # lamps going dark by >= 42, brighter ones by >= 90)
+    min_contrast: float = 8.0         # grey std of the box and a quarter around it: a housing, not a plain surface
+    min_correlation: float = 0.6      # each frame, the head is found again where its grey look (box and a quarter
+                                      # around it, as the hold began) correlates at least this (matchTemplate)
+    min_similarity: float = 0.7       # texture (LBP, Bhattacharyya) at least this alike to the template ...
+    texture_min_px: float = 12.0      # ... for lights at least this tall (smaller: darkness and place decide)
+
+    def validate(self) -> None:
+        require(self, max_s=">=0", min_hits=">=1", min_darkening="0..255", min_contrast=">=0", min_correlation="-1..1", min_similarity="0..1",
+                texture_min_px=">=0")
+
+
+@dataclass(frozen=True)
 class PipelineConfig:
     detector: DetectorRunConfig = field(default_factory=DetectorRunConfig)
     classifier: ClassifierRunConfig = field(default_factory=ClassifierRunConfig)
@@ -125,6 +157,7 @@ class PipelineConfig:
     roi: RoiConfig = field(default_factory=RoiConfig)
     scene_cut: SceneCutConfig = field(default_factory=SceneCutConfig)   # a cut ends every target
     lost: LostConfig = field(default_factory=LostConfig)
+    dark_hold: DarkHoldConfig = field(default_factory=DarkHoldConfig)
     colour: ColourConfig = field(default_factory=ColourConfig)
     state: StateConfig = field(default_factory=StateConfig)
     detect_every: int = 3             # every-frame mode: detect on every n-th frame, track all

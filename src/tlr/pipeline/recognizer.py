@@ -14,6 +14,12 @@ computed before it are ignored, and the first detection on or after it starts a 
 of its boxes at once, *unconfirmed* (``data["confirmed"]`` False) until a later detection or window
 finds it again: on sparse frames the recogniser reports what its detector sees, never less.
 
+A lit target whose lamps go dark (a flashing cycle's dark phase, a head between colours) is
+often not detected; where the buffer would end it, it is *held* while the head is still there
+(``dark_hold``): pinned where it was, moving on at its last motion, reported with the state its
+dark lamps show (OFF, or flashing), for at most ``dark_hold.max_s``. A target that does end is
+*lost, not forgotten* (``lost``): a new target matching it resumes its id and history.
+
 Two targets on one light (a window re-centred one onto its neighbour's light, or a late
 detection started a second one) are merged before the output: of two targets overlapping at
 IoU >= ``duplicate_iou``, the less confident one ends.
@@ -21,6 +27,7 @@ IoU >= ``duplicate_iou``, the less confident one ends.
 
 from __future__ import annotations
 
+import dataclasses
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -53,6 +60,21 @@ class Target:
     det_probs: np.ndarray | None = None
     clf_probs: np.ndarray | None = None
     confirmed: bool = True         # False: started from one detection after a jump, not found again yet
+    held: "Hold | None" = None     # its lamps went dark: held where it was (dark_hold)
+    lit_t: float | None = None     # when it was last reported lit (red, yellow, green, red+yellow)
+    hits: int = 1                  # detections (and windows) that found it: its start, then each correction
+    brightness: float | None = None   # the brightest its lamps looked (``_brightness``) where detections found it
+
+
+@dataclass
+class Hold:
+    """A dark target held since ``t`` seconds, now at ``box``; ``look``: the grey dark head with a
+    quarter of its size around it when the hold began (what each frame is matched against)."""
+
+    t: float
+    box: np.ndarray
+    look: np.ndarray
+    dark: float = 0.0   # the brightest pixel around it (``_margin_box``) when the hold began
 
 
 @dataclass
@@ -67,6 +89,7 @@ class LostTarget:
     texture: np.ndarray | None
     filter: LightStateFilter
     first_frame: int
+    hits: int = 1
 
 
 class Recognizer:
@@ -97,6 +120,7 @@ class Recognizer:
         self.lost: OrderedDict[int, LostTarget] = OrderedDict()   # ended by the buffer, may resume
         self.resumed = 0                        # targets resumed from the lost memory so far
         self._t = 0.0                           # the current frame's time, seconds
+        self._held_colour = dataclasses.replace(config.colour, hue_weight=1.0, detector_weight=0.0)
 
     def track(self, index: int, frame: np.ndarray, t: float | None = None,
               continuity: tuple[bool, bool] | None = None) -> None:
@@ -118,6 +142,8 @@ class Recognizer:
         self.current = self.tracker.update(frame)
         self.frame_index = index
         self._fresh = set()
+        if self._pin_held(index, frame):
+            self.current = self.tracker.boxes()
         self._remember(index)
 
     def _remember(self, index: int) -> None:
@@ -155,6 +181,9 @@ class Recognizer:
             if det_index == index:
                 self._fresh.add(tid)
             self.targets[tid].corrected, self.targets[tid].confirmed = det_index, True
+            self.targets[tid].held = None
+            self.targets[tid].hits += 1
+            self._note_brightness(tid, seen, dets.xyxy[di])
             box = dets.xyxy[di].copy()
             if tid in now and tid in then:
                 shift = xyxy_to_cxcywh(now[tid][None])[0, :2] - xyxy_to_cxcywh(then[tid][None])[0, :2]
@@ -168,7 +197,8 @@ class Recognizer:
             if probs is not None:
                 self.targets[tid].det_probs = probs[di]
         for tid in decision.gone:
-            self._drop(tid, lost=True)
+            if not self._hold(tid, index, frame):
+                self._drop(tid, lost=True)
         for di, (prev_box, prev_frame) in zip(decision.new, decision.new_from):
             box = dets.xyxy[di]
             if self.cfg.mser.enabled:
@@ -232,6 +262,9 @@ class Recognizer:
                 continue
             self.tracker.correct(tid, frame, box, update_template=rc.update_template)
             self.targets[tid].corrected, self.targets[tid].confirmed = index, True
+            self.targets[tid].held = None
+            self.targets[tid].hits += 1
+            self._note_brightness(tid, frame, box)
             if rc.keeps_alive:
                 self.buffer.seen(tid)
             probs = d.data.get("class_probs")
@@ -296,13 +329,101 @@ class Recognizer:
             self.tracker.remove(tid)
             tid = self.tracker.add(seen, box, track_id=old, at=at, velocity=(float(v[0]), float(v[1])))
             lost.filter.note_dark(lost.t, self._t - 1e-3)
-            self.targets[tid] = Target(filter=lost.filter, first_frame=lost.first_frame, corrected=index)
+            self.targets[tid] = Target(filter=lost.filter, first_frame=lost.first_frame, corrected=index,
+                                       hits=lost.hits + 1)
             self.resumed += 1
         else:
             self.targets[tid] = Target(filter=LightStateFilter(self.cfg.state), first_frame=index, corrected=index)
         if probs is not None:
             self.targets[tid].det_probs = probs
+        self._note_brightness(tid, seen, box)
         return tid
+
+    # -- a target outlives its lamps -------------------------------------------------------
+    def _last_corrected(self, tid: int) -> tuple[np.ndarray, np.ndarray, int] | None:
+        """Where a detection last put ``tid`` (between detections, a tracker on a light that went
+        dark drifts), its motion then (pixels a frame, over up to 5 frames) and that frame."""
+        last = self.targets[tid].corrected
+        frames = [k for k in self.history if tid in self.history[k] and k <= last] or \
+            [k for k in self.history if tid in self.history[k]]
+        if not frames:
+            return None
+        v = np.zeros(2, np.float32)
+        if len(frames) >= 2:
+            a, b = frames[max(0, len(frames) - 6)], frames[-1]
+            if b > a:
+                v = (xyxy_to_cxcywh(self.history[b][tid][None])[0, :2]
+                     - xyxy_to_cxcywh(self.history[a][tid][None])[0, :2]) / (b - a)
+        return np.asarray(self.history[frames[-1]][tid], np.float32).copy(), v.astype(np.float32), frames[-1]
+
+    def _dark_head_at(self, tid: int, box: np.ndarray, frame: np.ndarray) -> np.ndarray | None:
+        """The grey look (``_look``) of a dark head at ``box``: in the frame, its lamps dark, a
+        housing against its surround (contrast), its texture like the target's template (lights
+        tall enough); else None."""
+        dc = self.cfg.dark_hold
+        H, W = frame.shape[:2]
+        if box[0] < 0 or box[1] < 0 or box[2] > W or box[3] > H or not _usable(box):
+            return None
+        if int(np.argmax(light_colour(frame, box, None, self.cfg.colour))) != 3:   # a lit lamp: not a dark head
+            return None
+        look = _look(frame, box)
+        if look is None or float(look.std()) < dc.min_contrast:   # a plain surface where the head was
+            return None
+        if box[3] - box[1] >= dc.texture_min_px:
+            sim = self.tracker.texture_similarity(tid, frame, box)
+            if sim is not None and sim < dc.min_similarity:
+                return None
+        return look
+
+    def _note_brightness(self, tid: int, frame: np.ndarray, box: np.ndarray) -> None:
+        """A detection or window found ``tid`` at ``box``: the brightest its lamps have looked."""
+        b = _brightness(frame, box)
+        target = self.targets[tid]
+        target.brightness = b if target.brightness is None else max(target.brightness, b)
+
+    def _hold(self, tid: int, index: int, frame: np.ndarray) -> bool:
+        """The buffer would end ``tid``: hold it instead if it is a light lit until lately that is
+        dark where a detection last put it (or already held, within ``dark_hold.max_s``). True
+        when held."""
+        dc = self.cfg.dark_hold
+        target = self.targets.get(tid)
+        if not dc.enabled or dc.max_s <= 0 or target is None or not target.confirmed or target.hits < dc.min_hits:
+            return False
+        if target.held is None:   # lit until lately (its state may read unknown as it darkens)
+            lit = target.lit_t is not None and self._t - target.lit_t <= dc.max_s
+            last = self._last_corrected(tid) if lit else None
+            if last is None:
+                return False
+            box = last[0]
+            if target.brightness is None or target.brightness - _brightness(frame, box) < dc.min_darkening:
+                return False   # no lamp went dark there (a false detection's track, a light still lit)
+            look = self._dark_head_at(tid, box, frame)
+            if look is None:
+                return False
+            target.held = Hold(t=self._t, box=box, look=look, dark=_peak(frame, box))
+            self.tracker.correct(tid, frame, box, update_template=False)
+            return True
+        return self._t - target.held.t <= dc.max_s
+
+    def _pin_held(self, index: int, frame: np.ndarray) -> bool:
+        """Each frame: a held target is found again by matching its grey look near where it was
+        (the particle filter, which follows colour too, drifts off a dark head), or ends, into the
+        lost memory, once its time is up or nothing there matches its look. True if any was held."""
+        dc = self.cfg.dark_hold
+        held = [tid for tid, tg in self.targets.items() if tg.held is not None]
+        for tid in held:
+            hold = self.targets[tid].held
+            box = None if self._t - hold.t > dc.max_s else _match_look(frame, hold.box, hold.look, dc.min_correlation)
+            if box is None and self._t - hold.t <= dc.max_s and _usable(self._clip(hold.box, frame)):
+                if _peak(frame, hold.box) - hold.dark >= dc.min_darkening:
+                    box = hold.box   # its lamp lit again (the dark look no longer matches): stays for the detector
+            if box is None:
+                self._drop(tid, lost=True)
+                self.buffer.forget(tid)
+            else:
+                hold.box = box
+                self.tracker.correct(tid, frame, box, update_template=False)
+        return bool(held)
 
     # -- lost, not forgotten ---------------------------------------------------------------
     def _remember_lost(self, tid: int) -> None:
@@ -310,22 +431,14 @@ class Recognizer:
         lc = self.cfg.lost
         if not lc.enabled or lc.max_targets == 0 or tid not in self.targets:
             return
-        # where a detection last put it (between detections, a tracker on a light that went dark drifts)
-        last = self.targets[tid].corrected
-        frames = [k for k in self.history if tid in self.history[k] and k <= last] or \
-            [k for k in self.history if tid in self.history[k]]
-        if not frames:
+        last = self._last_corrected(tid)
+        if last is None:
             return
-        box = self.history[frames[-1]][tid]
-        v = np.zeros(2, np.float32)
-        if len(frames) >= 2:
-            a, b = frames[max(0, len(frames) - 6)], frames[-1]
-            if b > a:
-                v = (xyxy_to_cxcywh(self.history[b][tid][None])[0, :2]
-                     - xyxy_to_cxcywh(self.history[a][tid][None])[0, :2]) / (b - a)
-        self.lost[tid] = LostTarget(box=np.asarray(box, np.float32).copy(), velocity=v, index=frames[-1],
+        box, v, at = last
+        self.lost[tid] = LostTarget(box=box, velocity=v, index=at,
                                     t=self._t, texture=self.tracker.template(tid).lbp,
-                                    filter=self.targets[tid].filter, first_frame=self.targets[tid].first_frame)
+                                    filter=self.targets[tid].filter, first_frame=self.targets[tid].first_frame,
+                                    hits=self.targets[tid].hits)
         while len(self.lost) > lc.max_targets:
             self.lost.popitem(last=False)
 
@@ -415,15 +528,87 @@ class Recognizer:
         for k, (tid, box, tconf) in enumerate(zip(cur.track_id, cur.xyxy, cur.score)):
             tid = int(tid)
             target = self.targets[tid]
-            probs = (light_colour(frame, box, target.det_probs, self.cfg.colour, target.clf_probs)
-                     if seen[k] else None)
+            if target.held is not None:
+                # dark in place: an observation of what its lamps show now, read with the hue cue at
+                # full weight (the hold found no lit pixel there), not an earlier detection's class
+                probs = light_colour(frame, box, None, self._held_colour, target.clf_probs)
+            elif self.buffer.misses(tid):
+                # the last detection round missed it: its lamps as they look now (a lamp gone dark
+                # would keep an earlier detection's red)
+                probs = (light_colour(frame, box, None, self.cfg.colour, target.clf_probs)
+                         if seen[k] else None)
+            else:
+                probs = (light_colour(frame, box, target.det_probs, self.cfg.colour, target.clf_probs)
+                         if seen[k] else None)
             st, fl, c = target.filter.update(t, probs, float(tconf))
+            if st in (LightState.RED, LightState.YELLOW, LightState.GREEN, LightState.RED_YELLOW):
+                target.lit_t = t
             states.append(int(st)); flashing.append(fl); conf.append(c)
             ages.append(index - target.first_frame)
         confirmed = np.array([self.targets[int(t)].confirmed for t in cur.track_id], bool)
         return Detections(cur.xyxy, score=np.asarray(conf, np.float32), state=np.asarray(states, np.int8),
                           track_id=cur.track_id, flashing=np.asarray(flashing, bool),
                           data={"age": np.asarray(ages, np.int64), "confirmed": confirmed})
+
+
+LOOK_MARGIN_PX = 4.0   # at least this much surround in a head's look (a 6 px light's quarter is a pixel)
+
+
+def _brightness(frame: np.ndarray, box: np.ndarray) -> float:
+    """The brightness of the brightest pixels of ``box`` (95th percentile of max(B, G, R)): a lit
+    lamp's level; 0 for an empty box."""
+    H, W = frame.shape[:2]
+    x1, y1 = int(max(0, np.floor(box[0]))), int(max(0, np.floor(box[1])))
+    x2, y2 = int(min(W, np.ceil(box[2]))), int(min(H, np.ceil(box[3])))
+    if x2 <= x1 or y2 <= y1:
+        return 0.0
+    return float(np.percentile(frame[y1:y2, x1:x2].max(axis=2), 95))
+
+
+def _peak(frame: np.ndarray, box: np.ndarray) -> float:
+    """The brightest pixel (max of B, G, R) of ``box`` and its surround (``_margin_box``)."""
+    x1, y1, x2, y2 = _margin_box(box, frame.shape)
+    return float(frame[y1:y2, x1:x2].max()) if x2 > x1 and y2 > y1 else 0.0
+
+
+def _margin_box(box: np.ndarray, frame_shape) -> tuple[int, int, int, int]:
+    """``box`` with a quarter of its height around it (at least ``LOOK_MARGIN_PX``), in whole
+    pixels, clipped to the frame."""
+    H, W = frame_shape[:2]
+    w = h = max(float(box[3] - box[1]), 4 * LOOK_MARGIN_PX)
+    return (int(max(0, np.floor(box[0] - w / 4))), int(max(0, np.floor(box[1] - h / 4))),
+            int(min(W, np.ceil(box[2] + w / 4))), int(min(H, np.ceil(box[3] + h / 4))))
+
+
+def _look(frame: np.ndarray, box: np.ndarray) -> np.ndarray | None:
+    """The grey box with its surround (``_margin_box``: the housing against what is behind it),
+    float32; None where that leaves under 3x3 pixels."""
+    import cv2
+
+    x1, y1, x2, y2 = _margin_box(box, frame.shape)
+    if x2 - x1 < 3 or y2 - y1 < 3:
+        return None
+    return cv2.cvtColor(frame[y1:y2, x1:x2], cv2.COLOR_BGR2GRAY).astype(np.float32)
+
+
+def _match_look(frame: np.ndarray, box: np.ndarray, look: np.ndarray, min_correlation: float) -> np.ndarray | None:
+    """``box`` moved to where ``look`` matches best (normalised cross-correlation, OpenCV's
+    ``matchTemplate``) within half a box height of where it is; None below ``min_correlation``."""
+    import cv2
+
+    H, W = frame.shape[:2]
+    x1, y1, x2, y2 = _margin_box(box, frame.shape)
+    r = int(max(3, np.ceil(0.5 * (box[3] - box[1]))))
+    sx1, sy1, sx2, sy2 = max(0, x1 - r), max(0, y1 - r), min(W, x1 + look.shape[1] + r), min(H, y1 + look.shape[0] + r)
+    if sx2 - sx1 < look.shape[1] or sy2 - sy1 < look.shape[0]:   # the head is leaving the frame
+        return None
+    grey = cv2.cvtColor(frame[sy1:sy2, sx1:sx2], cv2.COLOR_BGR2GRAY).astype(np.float32)
+    scores = cv2.matchTemplate(grey, look, cv2.TM_CCOEFF_NORMED)
+    _, best, _, (bx, by) = cv2.minMaxLoc(scores)
+    if not best >= min_correlation:   # NaN on a flat region counts as no match
+        return None
+    dx, dy = sx1 + bx - x1, sy1 + by - y1
+    return (np.asarray(box, np.float32) + np.array([dx, dy, dx, dy], np.float32)).clip(0, [W, H, W, H])
 
 
 def _usable(box: np.ndarray) -> bool:

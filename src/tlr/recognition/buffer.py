@@ -147,6 +147,10 @@ class InterFrameBuffer:
         self._misses.clear()
         self._seen.clear()
 
+    def misses(self, track_id: int) -> int:
+        """Detection rounds in a row that have not found ``track_id`` (0: the last one did)."""
+        return self._misses.get(track_id, 0)
+
     def forget(self, track_id: int) -> None:
         self._misses.pop(track_id, None)
         self._seen.discard(track_id)

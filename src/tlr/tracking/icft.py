@@ -119,6 +119,14 @@ class ICFT:
         features = compute_features_fast if self.cfg.fast else compute_features
         return features(frame, boxes, self.channels, self.cfg.features, self.patch)
 
+    def texture_similarity(self, frame: np.ndarray, box: np.ndarray) -> float | None:
+        """Bhattacharyya coefficient (0..1) of the template's LBP histograms and those of ``box``
+        in ``frame``; None without the LBP channel."""
+        if self.template.lbp is None:
+            return None
+        f = self._features(frame, np.asarray(box, np.float32)[None])
+        return float(bhattacharyya(f.lbp, self.template.lbp)[0])   # both histograms sum to 1
+
     def _init_particles(self, cxcywh: np.ndarray, velocity: np.ndarray) -> None:
         c = self.cfg
         h = float(cxcywh[3])

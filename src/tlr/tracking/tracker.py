@@ -77,6 +77,11 @@ class MultiTracker:
         """The target's appearance template (``ChannelFeatures`` of one window)."""
         return self._filters[track_id].template
 
+    def texture_similarity(self, track_id: int, frame: np.ndarray, box: np.ndarray) -> float | None:
+        """How alike (0..1) the target's texture template and ``box`` in ``frame`` are (None: the
+        filter has no texture channel)."""
+        return self._filters[track_id].texture_similarity(frame, box)
+
     def remove(self, track_id: int) -> None:
         self._filters.pop(track_id, None)
         self._age.pop(track_id, None)
