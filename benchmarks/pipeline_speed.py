@@ -3,8 +3,10 @@ baseline, on ../shared/data/udacity_site and on synthetic 1280x720 sequences; th
 over sequences (on live mode at 100 FPS offered). (Resident memory over a long run: benchmarks/memory_long_run.py.)
 
     python benchmarks/pipeline_speed.py
+    python benchmarks/pipeline_speed.py --model runs/cand.onnx --name cand   # another detector
 
-Writes benchmarks/results/pipeline.{md,json} and pipeline_threads.png.
+Writes benchmarks/results/pipeline.{md,json} and pipeline_threads.png (with --name:
+pipeline_NAME.{md,json}, no plot).
 """
 
 from __future__ import annotations
@@ -56,8 +58,13 @@ class Cycling(FolderSource):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--synth-frames", type=int, default=300)
+    ap.add_argument("--model", help="detector ONNX (default: the shipped one)")
+    ap.add_argument("--name", help="results file suffix (default: none, the shipped model's table)")
     args = ap.parse_args()
     cfg = PipelineConfig()
+    if args.model:
+        import dataclasses
+        cfg = dataclasses.replace(cfg, detector=dataclasses.replace(cfg.detector, model=args.model))
     det = make_detector(cfg)
     seqs = []
     if (SHARED / "udacity_site").exists():
@@ -79,7 +86,8 @@ def main():
         tests[key] = t_test([v["live"][key] for v in results.values()], base)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     lines = ["# Whole pipeline (paper Table 6) on this CPU", "", f"Machine: {describe()}",
-             "Command: `python benchmarks/pipeline_speed.py`", "",
+             "Command: `python benchmarks/pipeline_speed.py" + (f" --model {args.model}" if args.model else "")
+             + (f" --name {args.name}" if args.name else "") + "`", "",
              "Live: frames offered at 100 frames/s (the paper's reading rate), tracker and detector always on the newest frame (dropped "
              "frames are not scored); live, 30 FPS source: the same at a car camera's rate (what a car sees; its FPS is the source's); every-frame: detection on every 3rd frame, tracking on all; detector-only: the "
              f"baseline, detection on every frame. Detector backend: {det.backend}, 1 inference thread.", "",
@@ -95,12 +103,15 @@ def main():
         lines.append(f"| {k} | {t['mean']:.3f} | {t['mu0']:.3f} | {t['S']:.3f} | {t['T']:.2f} | {t['critical']:.3f} | {t['reject_h0']} |")
     lines += ["", f"Peak resident memory of the benchmark process: {peak:.0f} MB (a 100,000-frame run: memory.md)."]
     out = ROOT / "benchmarks" / "results"
-    (out / "pipeline.md").write_text("\n".join(lines) + "\n")
-    (out / "pipeline.json").write_text(json.dumps({"machine": describe(), "results": results, "t_tests": tests,
-                                                   "peak_rss_mb": peak}, indent=1, default=str))
-    first = next(iter(results.values()))
-    save_thread_plot({m: first[m] for m in ("live", "detector-only")}, out / "pipeline_threads.png")
-    print(f"wrote {out / 'pipeline.md'}")
+    stem = f"pipeline_{args.name}" if args.name else "pipeline"
+    (out / f"{stem}.md").write_text("\n".join(lines) + "\n")
+    (out / f"{stem}.json").write_text(json.dumps({"machine": describe(), "model": args.model or "shipped",
+                                                  "results": results, "t_tests": tests, "peak_rss_mb": peak},
+                                                 indent=1, default=str))
+    if not args.name:
+        first = next(iter(results.values()))
+        save_thread_plot({m: first[m] for m in ("live", "detector-only")}, out / "pipeline_threads.png")
+    print(f"wrote {out / (stem + '.md')}")
 
 
 if __name__ == "__main__":

@@ -132,9 +132,9 @@ class DarkHoldConfig:
     max_s: float = 2.0                # held at most this long (the issue asks >= 1.5 s)
     min_hits: int = 6                 # only a target that this many detections or windows found (a false
                                       # detection's short track is not held)
-    min_darkening: float = 30.0       # its box's brightest pixels (95th percentile, 0..255) at least this much darker
+    min_darkening: float = 40.0       # its box's brightest pixels (95th percentile, 0..255) at least this much darker
                                       # than the brightest a detection found them: a lamp went dark there (measured on
-                                      # the synthetic drives: false detections' tracks darken by <= 25, dim synthetic
+                                      # the synthetic drives: false detections' tracks darken by <= 32, dim synthetic
                                       # lamps going dark by >= 42, brighter ones by >= 90)
     min_contrast: float = 8.0         # grey std of the box and a quarter around it: a housing, not a plain surface
     min_correlation: float = 0.6      # each frame, the head is found again where its grey look (box and a quarter
