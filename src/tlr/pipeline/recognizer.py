@@ -321,7 +321,22 @@ class Recognizer:
         w, h = box[2] - box[0], box[3] - box[1]
         return bool(max(w, h) < self.cfg.tracking.min_box_px or w <= 0 or h <= 0)
 
+    def _release_held_near(self, box: np.ndarray) -> None:
+        """A new target starts near a held one (the lamp lit again where the held box lagged
+        behind it): the held one ends into the lost memory, so that the new one resumes it."""
+        lc = self.cfg.lost
+        c = xyxy_to_cxcywh(np.asarray(box, np.float32)[None])[0]
+        for tid in [t for t, tg in self.targets.items() if tg.held is not None]:
+            p = xyxy_to_cxcywh(self.targets[tid].held.box[None])[0]
+            h = max(float(c[3]), float(p[3]), 2.0)
+            ratio = max(c[3], 1e-3) / max(p[3], 1e-3)
+            if float(np.linalg.norm(c[:2] - p[:2])) <= lc.match_distance * h and \
+                    1 / lc.max_size_ratio <= ratio <= lc.max_size_ratio:
+                self._drop(tid, lost=True)
+                self.buffer.forget(tid)
+
     def _start(self, seen: np.ndarray, box: np.ndarray, at: np.ndarray, v: np.ndarray, probs, index: int) -> int:
+        self._release_held_near(at)
         tid = self.tracker.add(seen, box, at=at, velocity=(float(v[0]), float(v[1])))
         old = self._match_lost(tid, at, index)
         if old is not None:   # a lost target seen again: its id, history and flashing evidence
@@ -362,7 +377,8 @@ class Recognizer:
         tall enough); else None."""
         dc = self.cfg.dark_hold
         H, W = frame.shape[:2]
-        if box[0] < 0 or box[1] < 0 or box[2] > W or box[3] > H or not _usable(box):
+        m = max(LOOK_MARGIN_PX, 0.25 * float(box[3] - box[1]))   # its surround in the frame: a light leaving it is not held
+        if box[0] < m or box[1] < m or box[2] > W - m or box[3] > H - m or not _usable(box):
             return None
         if int(np.argmax(light_colour(frame, box, None, self.cfg.colour))) != 3:   # a lit lamp: not a dark head
             return None
@@ -593,15 +609,16 @@ def _look(frame: np.ndarray, box: np.ndarray) -> np.ndarray | None:
 
 def _match_look(frame: np.ndarray, box: np.ndarray, look: np.ndarray, min_correlation: float) -> np.ndarray | None:
     """``box`` moved to where ``look`` matches best (normalised cross-correlation, OpenCV's
-    ``matchTemplate``) within half a box height of where it is; None below ``min_correlation``."""
+    ``matchTemplate``) within half a box height of where it is; None below ``min_correlation`` or
+    where the head's surround reaches the frame's edge (a light leaving the frame)."""
     import cv2
 
     H, W = frame.shape[:2]
     x1, y1, x2, y2 = _margin_box(box, frame.shape)
-    r = int(max(3, np.ceil(0.5 * (box[3] - box[1]))))
-    sx1, sy1, sx2, sy2 = max(0, x1 - r), max(0, y1 - r), min(W, x1 + look.shape[1] + r), min(H, y1 + look.shape[0] + r)
-    if sx2 - sx1 < look.shape[1] or sy2 - sy1 < look.shape[0]:   # the head is leaving the frame
+    if x2 - x1 != look.shape[1] or y2 - y1 != look.shape[0]:   # its surround is leaving the frame: so is the head
         return None
+    r = int(max(3, np.ceil(0.5 * (box[3] - box[1]))))
+    sx1, sy1, sx2, sy2 = max(0, x1 - r), max(0, y1 - r), min(W, x2 + r), min(H, y2 + r)
     grey = cv2.cvtColor(frame[sy1:sy2, sx1:sx2], cv2.COLOR_BGR2GRAY).astype(np.float32)
     scores = cv2.matchTemplate(grey, look, cv2.TM_CCOEFF_NORMED)
     _, best, _, (bx, by) = cv2.minMaxLoc(scores)
