@@ -47,6 +47,23 @@ def _port(text: str) -> int:
     return v
 
 
+def _positive_float(text: str) -> float:
+    v = _number(text)
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {v:g}")
+    return v
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
+    return v
+
+
 def _number(text: str) -> float:
     try:
         v = float(text)
@@ -582,6 +599,53 @@ def cmd_run(args) -> int:
     return 0
 
 
+def _args_batch(q) -> None:
+    q.add_argument("inputs", nargs="+", help="recordings: files, folders, glob patterns, or .txt lists of them")
+    q.add_argument("--out", required=True, help="output folder: OUT/<name>/ per recording, OUT/summary.json and .csv")
+    q.add_argument("--ray", metavar="auto|ADDRESS|off", help="run on Ray: auto starts a local one, an address joins a "
+                   "cluster (default: auto when Ray is installed and there are several recordings, else off)")
+    q.add_argument("--cpus-per-task", type=_positive_float, default=1.0, help="Ray CPUs per recording (default 1)")
+    q.add_argument("--retries", type=_non_negative_int, default=3, help="Ray retries of a task whose worker died (default 3)")
+    q.add_argument("--dashboard", action="store_true", help="with --ray auto: start Ray's dashboard")
+    q.add_argument("--find", action="append", default=[], choices=("flashing", "red-approach", "state-change"),
+                   help="scene mining: OUT/events.csv and a contact sheet per event (repeatable)")
+    q.add_argument("--topic", help="the recordings' image topic (default: each one's only one)")
+    q.add_argument("--no-video", action="store_true", help="skip each annotated video (and the contact sheets)")
+    q.add_argument("--mcap", action=argparse.BooleanOptionalAction, default=None,
+                   help="write lights.mcap (default: for recordings)")
+    _pipeline_args(q)
+
+
+def cmd_batch(args) -> int:
+    from tlr.batch import BatchOptions, run_batch
+    from tlr.config import to_dict
+
+    cfg = _pipeline_config(args)
+    ray = args.ray
+    if ray is None:
+        import importlib.util
+
+        from tlr.batch import expand_inputs
+
+        ray = "auto" if importlib.util.find_spec("ray") is not None and len(expand_inputs(args.inputs)) > 1 else None
+    elif ray == "off":
+        ray = None
+    options = BatchOptions(config=to_dict(cfg), live=args.live, video=not args.no_video, mcap=args.mcap,
+                           topic=args.topic, find=tuple(dict.fromkeys(args.find)))
+    summary = run_batch(args.inputs, args.out, options, ray_address=ray, num_cpus=args.cpus_per_task,
+                        max_retries=args.retries, dashboard=args.dashboard, progress=_Progress("recordings"))
+    t = summary["totals"]
+    print(f"{t['recordings']} recordings ({summary['engine']}): {t['done']} done, {t['skipped']} skipped (complete "
+          f"already), {t['failed']} failed; {t['frames']} frames, {t['tracks']} tracks, {t['flashing_tracks']} flashing")
+    for r in summary["recordings"]:
+        if r["status"] == "failed":
+            print(f"failed: {r['input']}: {r['error']}")
+    if "events" in summary:
+        print(f"{summary['events']} events in {Path(args.out) / 'events.csv'}")
+    print(f"wrote {Path(args.out) / 'summary.json'}, {Path(args.out) / 'summary.csv'}")
+    return 1 if t["failed"] else 0
+
+
 def _args_inspect(q) -> None:
     q.add_argument("recording", help="ROS 1 .bag, ROS 2 bag folder or .mcap file")
     q.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -728,6 +792,8 @@ COMMANDS = [
     ("ev", "tracking", "single-target tracking protocol (paper 3.3)", _args_eval_tracking, cmd_eval_tracking),
     ("sub", "run", "recognise traffic lights in a video, folder of frames, drive recording, camera or stream",
      _args_run, cmd_run),
+    ("sub", "batch", "many recordings into one folder with one summary, on Ray or one after the other",
+     _args_batch, cmd_batch),
     ("sub", "inspect", "list a drive recording's topics, types, message counts, duration and image sizes",
      _args_inspect, cmd_inspect),
     ("ev", "pipeline", "whole-system precision/recall/FPS/state accuracy (paper Table 6)", _args_eval_pipeline, cmd_eval_pipeline),

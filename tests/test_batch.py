@@ -1,0 +1,127 @@
+"""`tlr batch`: many recordings, one summary; in-process and on a local Ray."""
+
+import csv
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tlr.batch import BatchOptions, expand_inputs, find_events, output_names, run_batch
+from tlr.detector.runtime import DEFAULT_MODEL
+from tlr.errors import TlrError
+from tlr.synth.generator import SynthConfig, write_synth
+
+pytestmark = pytest.mark.skipif(not DEFAULT_MODEL.exists(), reason="no shipped model")
+CRASH_ONCE = Path(__file__).parent / "fixtures" / "ray_crash_once"
+
+
+@pytest.fixture(scope="module")
+def clips(tmp_path_factory):
+    """Six short synthetic videos and one corrupt file in one folder."""
+    root = tmp_path_factory.mktemp("batch")
+    folder = root / "in"
+    folder.mkdir()
+    for seed in range(6):
+        out = root / f"s{seed}"
+        write_synth(SynthConfig(width=640, height=360, frames=20, seed=seed), out, video=True)
+        shutil.copy(next(out.glob("*.mp4")), folder / f"clip{seed}.mp4")
+    (folder / "broken.mp4").write_bytes(b"\x00\x00\x00\x18ftypmp42" + b"garbage" * 100)
+    return folder
+
+
+def _check_summary(out: Path, summary: dict, done: int, failed: int) -> None:
+    t = summary["totals"]
+    assert t["recordings"] == done + failed and t["failed"] == failed
+    rows = {r["name"]: r for r in summary["recordings"]}
+    bad = rows["broken"]
+    assert bad["status"] == "failed" and "broken.mp4" in bad["error"] and "\n" not in bad["error"]
+    per = [json.loads((out / n / "summary.json").read_text()) for n, r in rows.items() if r["status"] != "failed"]
+    assert len(per) == done
+    assert t["frames"] == sum(s["frames_processed"] for s in per)
+    assert t["tracks"] == sum(s["tracks"] for s in per)
+    assert t["light_frames_by_state"] == {k: sum(s["light_frames_by_state"].get(k, 0) for s in per)
+                                         for k in t["light_frames_by_state"]}
+    assert json.loads((out / "summary.json").read_text())["totals"] == t
+    with open(out / "summary.csv", newline="") as f:
+        table = list(csv.DictReader(f))
+    assert len(table) == done + failed and {r["status"] for r in table} <= {"done", "skipped", "failed"}
+    assert not (out / ".partial").exists()
+
+
+def test_inputs_expand_from_folders_globs_and_lists(clips, tmp_path):
+    lst = tmp_path / "list.txt"
+    lst.write_text(f"# my drives\n{clips / 'clip0.mp4'}\n{clips / 'clip1.mp4'}\n\n")
+    assert expand_inputs([str(lst)]) == [clips / "clip0.mp4", clips / "clip1.mp4"]
+    assert len(expand_inputs([str(clips)])) == 7
+    assert expand_inputs([str(clips / "clip[23].mp4"), str(clips / "clip2.mp4")]) == [clips / "clip2.mp4", clips / "clip3.mp4"]
+    assert output_names([Path("a/x.mp4"), Path("b/x.mp4")]) == ["x", "x_2"]
+    with pytest.raises(TlrError, match="input not found"):
+        expand_inputs([str(tmp_path / "nope.mp4")])
+    with pytest.raises(TlrError, match="no file matches"):
+        expand_inputs([str(tmp_path / "*.bag")])
+
+
+def test_batch_in_process_records_failures_and_resumes(clips, tmp_path):
+    inputs = [str(clips / f"clip{k}.mp4") for k in range(3)] + [str(clips / "broken.mp4")]
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "tlr.cli", "batch", *inputs, "--out", str(out), "--ray", "off",
+                        "--no-video"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 1, r.stderr            # one recording failed
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["engine"] == "in-process"
+    _check_summary(out, summary, done=3, failed=1)
+    assert sorted(p.name for p in (out / "clip0").iterdir()) == ["lights.jsonl", "summary.json", "tracks.mot.txt"]
+    # a batch killed while writing clip1 left its staging folder, and no result: a re-run skips
+    # the complete ones, redoes clip1 and leaves no staging behind
+    shutil.rmtree(out / "clip1")
+    (out / ".partial" / "clip1").mkdir(parents=True)
+    (out / ".partial" / "clip1" / "lights.jsonl").write_text("{half")
+    again = run_batch(inputs, out, BatchOptions(video=False))
+    assert [r["status"] for r in again["recordings"]] == ["skipped", "done", "skipped", "failed"]
+    _check_summary(out, again, done=3, failed=1)
+
+
+def test_batch_on_a_local_ray_with_a_worker_that_dies(clips, tmp_path):
+    """Two CPUs, six clips and a corrupt file: six results and one recorded error; the
+    first task of each worker kills its worker once (tests/fixtures/ray_crash_once), and Ray's
+    retry runs it again; a re-run skips every complete recording."""
+    ray = pytest.importorskip("ray")
+    marker = tmp_path / "crashed"
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False,
+             runtime_env={"env_vars": {"PYTHONPATH": str(CRASH_ONCE), "TLR_TEST_CRASH_MARKER": str(marker),
+                                       "RAY_USAGE_STATS_ENABLED": "0"}})
+    try:
+        out = tmp_path / "out"
+        summary = run_batch([str(clips)], out, BatchOptions(video=False), ray_address="auto", max_retries=2)
+        assert marker.exists()                     # a worker did die, and its task was retried
+        assert summary["engine"] == "ray"
+        _check_summary(out, summary, done=6, failed=1)
+        again = run_batch([str(clips)], out, BatchOptions(video=False), ray_address="auto")
+        assert again["totals"]["skipped"] == 6 and again["totals"]["done"] == 0
+    finally:
+        ray.shutdown()
+
+
+def test_events_are_found_in_the_lights():
+    import tempfile
+
+    frames = []
+    for k in range(40):
+        t = k / 10
+        lights = [{"id": 1, "box": [10, 10, 20, 30], "state": "yellow", "flashing": 10 <= k < 30, "confidence": 0.9},
+                  {"id": 2, "box": [50, 10, 60, 30], "state": "red" if k < 20 else "green", "flashing": False,
+                   "confidence": 0.9},
+                  {"id": 3, "box": [80, 10, 80 + 5 + k * 0.2, 10 + 10 + k * 0.4], "state": "red", "flashing": False,
+                   "confidence": 0.9}]
+        frames.append({"frame": k, "timestamp": t, "lights": lights})
+    with tempfile.TemporaryDirectory() as d:
+        (Path(d) / "lights.jsonl").write_text("".join(json.dumps(f) + "\n" for f in frames))
+        ev = find_events(Path(d), ("flashing", "state-change", "red-approach"))
+    by = {(e["kind"], e["track_id"]): e for e in ev}
+    assert by[("flashing", 1)]["start_s"] == 1.0 and by[("flashing", 1)]["end_s"] == 2.9
+    assert by[("state-change", 2)]["states"] == "red>green" and by[("state-change", 2)]["end_s"] == 2.0
+    assert ("red-approach", 3) in by and ("red-approach", 2) not in by   # 3 grew from 10 to 25.6 px while red
+    assert len(ev) == 3
