@@ -564,7 +564,8 @@ def _print_run(r: dict) -> None:
     if r["light_frames_by_state"]:
         print("light-frames by state: " + ", ".join(f"{k} {v}" for k, v in sorted(r["light_frames_by_state"].items())))
     if r.get("truncated"):
-        print("warning: the video ended before its declared frame count (truncated or corrupt); outputs cover what decoded")
+        what = "recording's file ends early" if r.get("recording") else "video ended before its declared frame count"
+        print(f"warning: the {what} (truncated or corrupt); outputs cover the {r['frames_read']} frames that decoded")
 
 
 def _args_run(q) -> None:

@@ -463,3 +463,4 @@ def test_a_dark_hold_is_bounded_and_needs_the_head():
     rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)))
     outs = _run(rec, [frame_with_light(150)] * 30 + [plain] * 40, lambda i: det(150) if i < 30 else EMPTY)
     assert all(len(o) == 0 for o in outs[45:])
+

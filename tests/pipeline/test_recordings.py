@@ -69,7 +69,7 @@ def test_frames_follow_their_stamps_not_the_log_order(tmp_path):
     src = open_source(str(tmp_path / "r"))
     got = list(src)
     src.close()
-    assert [round(t, 3) for _, t, _ in got] == [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]
+    assert [round(t, 3) for _, t, _ in got] == [0.0, 0.1, 0.2, 0.3, 0.4, 0.5] and src.reordered == 5
     for (_, _, frame), k in zip(got, [0, 2, 3, 1, 5, 4]):   # the frames by stamp
         assert np.abs(frame.astype(int) - frames[k].astype(int)).mean() < 6
 
@@ -140,11 +140,14 @@ def test_bad_recordings_fail_in_one_line(tmp_path):
     (tmp_path / "junk.mcap").write_bytes(b"\x89MCAP0\r\n" + b"nonsense" * 20)
     (tmp_path / "empty.mcap").write_bytes(b"")
     good = write_recording(tmp_path / "good", smooth_frames(3), [T0, T0 + 10**8, T0 + 2 * 10**8])
-    cut = tmp_path / "cut.mcap"
+    cut = tmp_path / "cut.mcap"                 # cut inside its only chunk: nothing before the cut decodes
     data = next(good.glob("*.mcap")).read_bytes()
     cut.write_bytes(data[: len(data) // 2])
     _two_topic_bag(tmp_path / "badjpeg", garbage_at=1)
-    for name in ("junk.bag", "junk.mcap", "empty.mcap", "cut.mcap", "badjpeg"):
+    write_recording(tmp_path / "sizes", [np.zeros((48, 64, 3), np.uint8), np.zeros((40, 64, 3), np.uint8)],
+                    [T0, T0 + 10**8], kind="raw")
+    _odd_encoding_bag(tmp_path / "yuv10")
+    for name in ("junk.bag", "junk.mcap", "empty.mcap", "cut.mcap", "badjpeg", "sizes", "yuv10"):
         r = tlr("run", str(tmp_path / name), "--out", str(tmp_path / f"out_{name}"))
         assert r.returncode != 0
         lines = r.stderr.strip().splitlines()
@@ -152,6 +155,42 @@ def test_bad_recordings_fail_in_one_line(tmp_path):
         assert not (tmp_path / f"out_{name}").exists()
     r = tlr("inspect", str(tmp_path / "junk.bag"))
     assert r.returncode != 0 and len(r.stderr.strip().splitlines()) == 1
+    r = tlr("run", str(tmp_path / "yuv10"), "--out", str(tmp_path / "o"))
+    assert "yuv10" in r.stderr and "weird10" in r.stderr       # the encoding is named
+    r = tlr("run", str(tmp_path / "sizes"), "--out", str(tmp_path / "o"))
+    assert "differs from the first" in r.stderr
+
+
+def _odd_encoding_bag(path: Path) -> Path:
+    """One sensor_msgs/Image in an encoding no converter knows."""
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T = ts.types
+    with Writer(path, version=8) as w:
+        c = w.add_connection("/cam", "sensor_msgs/msg/Image", typestore=ts)
+        msg = T["sensor_msgs/msg/Image"](header=T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](
+            sec=100, nanosec=0), frame_id="cam"), height=4, width=4, encoding="weird10", is_bigendian=0, step=8,
+            data=np.zeros(32, np.uint8))
+        w.write(c, 100 * 10**9, ts.serialize_cdr(msg, "sensor_msgs/msg/Image"))
+    return path
+
+
+def test_a_truncated_mcap_is_read_up_to_the_cut(tmp_path):
+    """A recorder that died mid-file: the chunks before the cut are processed, the summary says
+    truncated, the run succeeds (as for a truncated video) and warns how many frames decoded."""
+    frames = smooth_frames(20, 240, 320)
+    good = write_recording(tmp_path / "good", frames, [T0 + k * 10**8 for k in range(20)], kind="raw")
+    data = next(good.glob("*.mcap")).read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.6)])
+    r = tlr("run", str(cut), "--out", str(tmp_path / "out"), "--no-video")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["truncated"] and 3 <= summary["frames_read"] < 20, summary["frames_read"]
+    assert f"outputs cover the {summary['frames_read']} frames that decoded" in r.stdout
+    assert json.loads(tlr("inspect", str(cut), "--json").stdout)["truncated"] is True
 
 
 @pytest.fixture(scope="module")
@@ -193,7 +232,7 @@ def test_recording_to_mcap_for_foxglove_and_autoware(tmp_path, synth_recording):
     path, samples, stamps = synth_recording
     summary = run_pipeline(str(path), tmp_path / "out", PipelineConfig(), detector=OracleDetector(samples))
     assert summary["recording"] == {"topic": "/camera/image_raw", "type": "sensor_msgs/msg/Image",
-                                    "start_stamp_ns": stamps[0], "end_stamp_ns": stamps[-1]}
+                                    "start_stamp_ns": stamps[0], "end_stamp_ns": stamps[-1], "reordered_frames": 0}
     records = [json.loads(line) for line in (tmp_path / "out" / "lights.jsonl").read_text().splitlines()]
     assert [r["stamp_ns"] for r in records] == stamps
     assert [r["timestamp"] for r in records] == [round((s - stamps[0]) / 1e9, 4) for s in stamps]

@@ -11,8 +11,11 @@ with ``rosbags-image`` (``sensor_msgs/Image`` of every common encoding, ``bayer_
   that bound, so memory holds at most that many frames. ``t`` is seconds from the first stamp;
   ``stamp_ns(i)`` gives frame ``i``'s absolute stamp (ns since the epoch), which every output
   carries.
-* **Bad input** (not a recording, corrupt, no such topic, not an image topic, a message that does
-  not decode): a ``TlrError`` with one line, before anything runs where it can be known then.
+* **Bad input** (not a recording, corrupt, no such topic, not an image topic, an image encoding
+  that rosbags-image does not convert, a message that does not decode, mixed frame sizes): a
+  ``TlrError`` with one line, before anything runs where it can be known then. A plain ``.mcap``
+  whose end is missing is read up to the cut (``TruncatedMcap``; ``truncated`` is set, as for a
+  video that ends early); a truncated ROS 1 bag, whose index is at its end, is an error.
 """
 
 from __future__ import annotations
@@ -40,6 +43,66 @@ def is_recording(path: Path) -> bool:
     return path.suffix.lower() in RECORDING_SUFFIXES
 
 
+class _Connection:
+    def __init__(self, topic: str, msgtype: str, channel_id: int):
+        self.topic, self.msgtype, self.id, self.msgcount = topic, msgtype, channel_id, 0
+
+
+class TruncatedMcap:
+    """A plain ``.mcap`` file whose end is missing (a recorder that crashed or a copy cut short):
+    rosbags needs the summary at the end, so its messages are streamed with the ``mcap``
+    library's non-seeking reader up to where the file stops, and deserialised with the ROS 2
+    type store. The parts of ``AnyReader`` that ``RecordingSource`` uses."""
+
+    truncated = True
+
+    def __init__(self, path: Path):
+        from rosbags.typesys import Stores, get_typestore
+
+        self.path = path
+        self.typestore = get_typestore(Stores.ROS2_HUMBLE)
+        self._conns: dict[int, _Connection] = {}
+        self.message_count, self.start_time, self.end_time = 0, None, None
+        for channel, message in self._stream():
+            c = self._conns[channel.id]
+            c.msgcount += 1
+            self.message_count += 1
+            self.start_time = message.log_time if self.start_time is None else min(self.start_time, message.log_time)
+            self.end_time = message.log_time if self.end_time is None else max(self.end_time, message.log_time)
+        if not self.message_count:
+            raise TlrError(f"{path}: not a readable ROS bag or MCAP file (no message before the file ends)")
+
+    def _stream(self):
+        from mcap.reader import NonSeekingReader
+
+        with open(self.path, "rb") as f:
+            try:
+                for schema, channel, message in NonSeekingReader(f).iter_messages(log_time_order=False):
+                    if channel.id not in self._conns:
+                        if channel.message_encoding != "cdr" or schema is None:
+                            continue
+                        self._conns[channel.id] = _Connection(channel.topic, schema.name, channel.id)
+                    yield channel, message
+            except Exception:   # the file ends inside a record: what came before is kept
+                return
+
+    @property
+    def connections(self) -> list[_Connection]:
+        return list(self._conns.values())
+
+    def messages(self, connections=None):
+        ids = None if connections is None else {c.id for c in connections}
+        for channel, message in self._stream():
+            if ids is None or channel.id in ids:
+                yield self._conns[channel.id], message.log_time, message.data
+
+    def deserialize(self, raw: bytes, msgtype: str):
+        return self.typestore.deserialize_cdr(raw, msgtype)
+
+    def close(self) -> None:
+        pass
+
+
 def _open_reader(path: Path):
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
@@ -55,6 +118,15 @@ def _open_reader(path: Path):
         reader.open()
     except Exception as e:   # rosbags raises its own error types for every kind of bad file
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        if path.is_file() and path.suffix.lower() == ".mcap":
+            try:
+                reader = TruncatedMcap(path)
+            except TlrError:
+                pass
+            else:
+                log.warning("%s: the file ends early (%s); reading the %d messages before the cut", path, msg,
+                            reader.message_count)
+                return reader
         raise TlrError(f"{path}: not a readable ROS bag or MCAP file ({msg})") from None
     return reader
 
@@ -116,12 +188,13 @@ def inspect_recording(path: str | Path) -> dict:
                 img = _decode(reader.deserialize(raw, conn.msgtype), f"{path} {topic}")
                 topics[topic]["image_size"] = [int(img.shape[1]), int(img.shape[0])]
                 break
-        start, end = int(reader.start_time), int(reader.end_time)
+        start, end = int(reader.start_time or 0), int(reader.end_time or 0)
         duration = max(0, end - start) / 1e9 if reader.message_count else 0.0
         for t in topics.values():
             if "image_size" in t and duration > 0 and t["count"] > 1:
                 t["rate_hz"] = round((t["count"] - 1) / duration, 2)
-        return {"input": str(path), "messages": int(reader.message_count), "start_ns": start if reader.message_count else None,
+        return {"input": str(path), "truncated": bool(getattr(reader, "truncated", False)),
+                "messages": int(reader.message_count), "start_ns": start if reader.message_count else None,
                 "end_ns": end if reader.message_count else None, "duration_s": round(duration, 3),
                 "topics": sorted(topics.values(), key=lambda t: t["topic"])}
     finally:
@@ -137,6 +210,7 @@ class RecordingSource(FrameSource):
         self.path = Path(path)
         self.name = str(self.path)
         self.reader = _open_reader(self.path)
+        self.truncated = bool(getattr(self.reader, "truncated", False))
         try:
             self._choose_topic(topic)
             self._first_pass()
@@ -176,6 +250,7 @@ class RecordingSource(FrameSource):
         order = sorted(range(len(stamps)), key=lambda k: (stamps[k], k))   # stable: equal stamps keep log order
         rank = {k: r for r, k in enumerate(order)}
         self._window = max(0, max(k - rank[k] for k in range(len(stamps))))   # how far a frame arrives late
+        self.reordered = sum(1 for k in range(len(stamps)) if rank[k] != k)     # frames not in log order
         self._stamps = [stamps[k] for k in order]
         self.t0_ns = self._stamps[0]
         self.frame_count = len(stamps)

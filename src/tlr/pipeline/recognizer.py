@@ -245,9 +245,11 @@ class Recognizer:
         extra = {"small_size": rc.small_size} if rc.small_size else {}
         found = self.roi_detector(frame, boxes, size=rc.size, context=rc.context, score_threshold=rc.score_threshold,
                                   zoom=rc.zoom, **extra)
+        before = {int(cur.track_id[k]): self.targets[int(cur.track_id[k])] for k in todo}
         self._confirm_candidates(index, frame, cands, cand_frames, later, found[len(todo):])
         for k, d in zip(todo, found[: len(todo)]):
-            if len(d) == 0:
+            # a candidate confirmed just now may have taken over a held target (and its id)
+            if len(d) == 0 or self.targets.get(int(cur.track_id[k])) is not before[int(cur.track_id[k])]:
                 continue
             # the nearest box within max_shift heights: an overlap test would reject a tiny
             # light's box that the tracker let drift by a pixel or two

@@ -79,6 +79,7 @@ def run_pipeline(input_spec: str, out: str | Path, config: PipelineConfig = Pipe
               "flashing_tracks": len(flashing_ids), "light_frames_by_state": dict(states),
               "video_codec": outputs.video_codec,
               "recording": {"topic": source.topic, "type": source.msgtype, "start_stamp_ns": source.t0_ns,
-                            "end_stamp_ns": source.stamp_ns(source.frame_count - 1)} if recording else None}
+                            "end_stamp_ns": source.stamp_ns(source.frame_count - 1),
+                            "reordered_frames": source.reordered} if recording else None}
     result["files"] = [str(p) for p in outputs.commit(result)]
     return result
