@@ -84,6 +84,7 @@ def test_batch_in_process_records_failures_and_resumes(clips, tmp_path):
     _check_summary(out, again, done=3, failed=1)
 
 
+@pytest.mark.ray
 def test_batch_on_a_local_ray_with_a_worker_that_dies(clips, tmp_path):
     """Two CPUs, six clips and a corrupt file: six results and one recorded error; the
     first task of each worker kills its worker once (tests/fixtures/ray_crash_once), and Ray's
