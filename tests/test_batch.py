@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tlr.batch import BatchOptions, expand_inputs, find_events, output_names, run_batch
@@ -126,3 +127,45 @@ def test_events_are_found_in_the_lights():
     assert by[("state-change", 2)]["states"] == "red>green" and by[("state-change", 2)]["end_s"] == 2.0
     assert ("red-approach", 3) in by and ("red-approach", 2) not in by   # 3 grew from 10 to 25.6 px while red
     assert len(ev) == 3
+
+
+def test_long_recordings_are_sharded_and_their_tracks_stitched(tmp_path):
+    """90 frames in shards of 1 s overlapping by 0.5 s: the merged lights cover every frame once,
+    a light that one unsharded run follows with one id keeps one id across both boundaries; the
+    summary lists the shards and the tracks joined."""
+    from tlr.boxes import iou_matrix
+    from tlr.datasets import read_dataset
+
+    clip = tmp_path / "clip"
+    write_synth(SynthConfig(width=1280, height=720, frames=90, seed=5, speed_mps=(2.0, 3.0)), clip)
+    samples = read_dataset(clip / "labels.csv")
+    whole = run_batch([str(clip / "frames")], tmp_path / "whole", BatchOptions(video=False))
+    cut = run_batch([str(clip / "frames")], tmp_path / "cut", BatchOptions(video=False, shard_s=1.0, overlap_s=0.5))
+    assert whole["totals"]["done"] == cut["totals"]["done"] == 1
+    s = json.loads((tmp_path / "cut" / "frames" / "summary.json").read_text())
+    assert [sh["frames"] for sh in s["shards"]] == [[0, 45], [30, 75], [60, 90]] and s["stitched_tracks"] >= 1
+    recs = [json.loads(line) for line in (tmp_path / "cut" / "frames" / "lights.jsonl").read_text().splitlines()]
+    assert [r["frame"] for r in recs] == list(range(90))
+    mot = (tmp_path / "cut" / "frames" / "tracks.mot.txt").read_text().splitlines()
+    assert len(mot) == sum(len(r["lights"]) for r in recs)
+
+    def ids_per_light(folder):
+        out = [json.loads(line) for line in (folder / "lights.jsonl").read_text().splitlines()]
+        per = {}
+        for k, smp in enumerate(samples):
+            boxes = [lt["box"] for lt in out[k]["lights"]]
+            if not boxes or not len(smp.boxes):
+                continue
+            iou = iou_matrix(smp.boxes, np.asarray(boxes, np.float32))
+            for g, tid in enumerate(smp.track_ids):
+                j = int(iou[g].argmax())
+                if iou[g, j] >= 0.3:
+                    per.setdefault(int(tid), set()).add(out[k]["lights"][j]["id"])
+        return per
+
+    a, b = ids_per_light(tmp_path / "whole" / "frames"), ids_per_light(tmp_path / "cut" / "frames")
+    # the lights one unsharded run follows with one id through the whole clip (across both boundaries)
+    steady = [t for t in a if len(a[t]) == 1 and sum(int(t) in [int(x) for x in smp.track_ids] for smp in samples) >= 80]
+    assert len(steady) >= 2, a
+    for t in steady:
+        assert len(b[t]) == 1, (t, a[t], b[t])

@@ -58,6 +58,8 @@ class BatchOptions:
     mcap: bool | None = None
     topic: str | None = None
     find: tuple[str, ...] = ()
+    shard_s: float = 0.0          # recordings longer than this are split into shards of this length (0: never)
+    overlap_s: float = 5.0        # ... each overlapping the next by this much, where tracks are stitched
 
 
 # -- inputs ---------------------------------------------------------------------------------
@@ -152,31 +154,42 @@ def _row(source: str, name: str, status: str, error: str | None = None, summary:
             "light_frames_by_state": s.get("light_frames_by_state", {}) if summary else {}}
 
 
-def process_one(source: str, out_root: str, name: str, options: BatchOptions) -> dict:
+def process_one(source: str, out_root: str, name: str, options: BatchOptions,
+                shard: tuple[int, int, int] | None = None) -> dict:
     """Run one recording into ``out_root/name`` (staged in ``out_root/.partial/name``); skipped
-    when complete already; a failure is returned as a ``failed`` row with its one-line error."""
+    when complete already; a failure is returned as a ``failed`` row with its one-line error.
+    ``shard`` (k, first frame, end frame): only those frames, into
+    ``.partial/name.shards/k``, left there for ``merge_shards`` (no video, no MCAP)."""
     from tlr.config import from_dict
     from tlr.pipeline.config import PipelineConfig
     from tlr.pipeline.run import run_pipeline
 
     final = Path(out_root) / name
-    if (final / "summary.json").is_file():
+    if shard is None and (final / "summary.json").is_file():
         try:
             return _row(source, name, "skipped", summary=json.loads((final / "summary.json").read_text(encoding="utf-8")))
         except (OSError, ValueError):
             pass   # unreadable: run it again
-    partial = Path(out_root) / ".partial" / name
+    partial = Path(out_root) / ".partial" / (name if shard is None else f"{name}.shards/{shard[0]}")
     shutil.rmtree(partial, ignore_errors=True)
     try:
         cfg = from_dict(PipelineConfig, options.config, "config") if options.config else PipelineConfig()
-        summary = run_pipeline(source, partial, cfg, live=options.live, video=options.video, detector=_models(cfg),
-                               topic=options.topic, mcap=options.mcap)
+        summary = run_pipeline(source, partial, cfg, live=options.live, video=options.video and shard is None,
+                               detector=_models(cfg), topic=options.topic,
+                               mcap=options.mcap if shard is None else False,
+                               frames=None if shard is None else (shard[1], shard[2]))
     except TlrError as e:
         shutil.rmtree(partial, ignore_errors=True)
         return _row(source, name, "failed", str(e).splitlines()[0])
     except Exception as e:   # a decoder or library error: this recording fails, the batch goes on
         shutil.rmtree(partial, ignore_errors=True)
         return _row(source, name, "failed", f"{type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}".rstrip(": "))
+    if shard is not None:
+        return {**_row(source, name, "done", summary=summary), "shard": list(shard), "folder": str(partial)}
+    return _finish(source, name, final, partial, summary, options)
+
+
+def _finish(source: str, name: str, final: Path, partial: Path, summary: dict, options: BatchOptions) -> dict:
     if final.exists():
         shutil.rmtree(final)
     os.replace(partial, final)
@@ -184,6 +197,122 @@ def process_one(source: str, out_root: str, name: str, options: BatchOptions) ->
     if options.find:
         row["events"] = find_events(final, options.find)
     return row
+
+
+# -- long recordings: shards and stitching ------------------------------------------------------
+STITCH_DISTANCE = 1.0   # box heights between centres: the same light (the inter-frame buffer's rule)
+
+
+def shard_ranges(frame_count: int, fps: float, shard_s: float, overlap_s: float) -> list[tuple[int, int]]:
+    """Frame ranges [start, end) of ``shard_s`` seconds, each running ``overlap_s`` into the next;
+    one range for a recording no longer than a shard and its overlap."""
+    size, over = max(1, round(shard_s * fps)), max(1, round(overlap_s * fps))
+    if shard_s <= 0 or frame_count <= size + over:
+        return [(0, frame_count)]
+    return [(a, min(frame_count, a + size + over)) for a in range(0, frame_count - over, size)]
+
+
+def _near(a, b) -> bool:
+    """Centres within ``STITCH_DISTANCE`` heights (of the taller box) and heights within 1.5x."""
+    ha, hb = a[3] - a[1], b[3] - b[1]
+    if min(ha, hb) <= 0 or max(ha, hb) > 1.5 * min(ha, hb):
+        return False
+    d = ((a[0] + a[2] - b[0] - b[2]) ** 2 + (a[1] + a[3] - b[1] - b[3]) ** 2) ** 0.5 / 2
+    return d <= STITCH_DISTANCE * max(ha, hb)
+
+
+def stitch(shards: list[tuple[int, list[dict]]]) -> tuple[list[dict], int]:
+    """Merge the shards' ``lights.jsonl`` records (each shard: its first frame in the recording,
+    its records with frames counted from it) into one sequence with one id per light, and say how
+    many tracks were joined across a boundary.
+
+    The rule: in the frames two consecutive shards share, a later shard's track takes the id of
+    the earlier shard's track whose box is on the same light (centres within one box height,
+    heights within 1.5 times: the inter-frame buffer's test) on the most shared frames, if that
+    is at least half of the shared frames on which both are seen (and two frames); each id is
+    taken once, the best matches first. Every other track gets a new id. Frames before the
+    middle of the shared range come from the earlier shard, the rest from the later."""
+    merged: dict[int, dict] = {}
+    next_id, joined = 0, 0
+    prev: dict[int, dict[int, list]] | None = None   # the previous shard: global id -> {frame: box}
+    prev_end = 0
+    for first, records in shards:
+        local: dict[int, dict[int, list]] = {}
+        for rec in records:
+            for lt in rec["lights"]:
+                local.setdefault(lt["id"], {})[first + rec["frame"]] = lt["box"]
+        mapping: dict[int, int] = {}
+        if prev is not None:
+            shared = range(first, prev_end)
+            scores = []
+            for g, gb in prev.items():
+                for lid, lb in local.items():
+                    both = [f for f in shared if f in gb and f in lb]
+                    hits = sum(_near(gb[f], lb[f]) for f in both)
+                    if hits >= max(2, 0.5 * len(both)):
+                        scores.append((hits, g, lid))
+            for hits, g, lid in sorted(scores, reverse=True):
+                if g not in mapping.values() and lid not in mapping:
+                    mapping[lid] = g
+                    joined += 1
+        for lid in sorted(local):
+            if lid not in mapping:
+                mapping[lid] = next_id
+                next_id += 1
+            next_id = max(next_id, mapping[lid] + 1)
+        cut = first + (prev_end - first) // 2 if prev is not None else first
+        for rec in records:
+            f = first + rec["frame"]
+            if f < cut:
+                continue
+            merged[f] = {**rec, "frame": f, "lights": [{**lt, "id": mapping[lt["id"]]} for lt in rec["lights"]]}
+        prev = {mapping[lid]: boxes for lid, boxes in local.items()}
+        prev_end = first + (max(r["frame"] for r in records) + 1 if records else 0)
+    return [merged[f] for f in sorted(merged)], joined
+
+
+def merge_shards(source: str, out_root: str, name: str, rows: list[dict], options: BatchOptions) -> dict:
+    """The shards of one recording into ``out_root/name``: stitched ``lights.jsonl``, its MOT file
+    and a summary that adds the shards up (every shard's row must be done)."""
+    from tlr.pipeline.outputs import mot_lines
+
+    bad = [r for r in rows if r["status"] != "done"]
+    partial_root = Path(out_root) / ".partial"
+    if bad:
+        shutil.rmtree(partial_root / f"{name}.shards", ignore_errors=True)
+        return _row(source, name, "failed", bad[0]["error"])
+    rows = sorted(rows, key=lambda r: r["shard"][0])
+    shards = []
+    summaries = []
+    for r in rows:
+        folder = Path(r["folder"])
+        with open(folder / "lights.jsonl", encoding="utf-8") as f:
+            shards.append((r["shard"][1], [json.loads(line) for line in f]))
+        summaries.append(json.loads((folder / "summary.json").read_text(encoding="utf-8")))
+    records, joined = stitch(shards)
+    partial = partial_root / name
+    shutil.rmtree(partial, ignore_errors=True)
+    partial.mkdir(parents=True)
+    with open(partial / "lights.jsonl", "w", encoding="utf-8") as f:
+        for rec in records:
+            f.write(json.dumps(rec) + "\n")
+    with open(partial / "tracks.mot.txt", "w", encoding="utf-8") as f:
+        for rec in records:
+            f.write("".join(mot_lines(rec)))
+    states: Counter = Counter(lt["state"] for rec in records for lt in rec["lights"])
+    ids = {lt["id"] for rec in records for lt in rec["lights"]}
+    flashing = {lt["id"] for rec in records for lt in rec["lights"] if lt["flashing"]}
+    wall = sum(s["wall_s"] for s in summaries)
+    summary = {**summaries[0], "frames_read": len(records), "frames_processed": len(records),
+               "frames_dropped": 0, "wall_s": round(wall, 3), "fps": round(len(records) / max(wall, 1e-9), 2),
+               "truncated": any(s["truncated"] for s in summaries), "tracks": len(ids), "flashing_tracks": len(flashing),
+               "light_frames_by_state": dict(states), "video_codec": None,
+               "files": [str(Path(out_root) / name / n) for n in ("lights.jsonl", "tracks.mot.txt", "summary.json")],
+               "shards": [{"frames": [r["shard"][1], r["shard"][2]], "wall_s": s["wall_s"]} for r, s in zip(rows, summaries)],
+               "stitched_tracks": joined}
+    (partial / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+    shutil.rmtree(partial_root / f"{name}.shards", ignore_errors=True)
+    return _finish(source, name, Path(out_root) / name, partial, summary, options)
 
 
 # -- scene mining -----------------------------------------------------------------------------
@@ -273,7 +402,8 @@ def _ray_runner(address: str, num_cpus: float, max_retries: int, dashboard: bool
             try:
                 done(ray.get(ref))
             except Exception as e:   # the task's worker died more than max_retries times
-                done(_row(job[0], job[2], "failed", f"worker failed: {type(e).__name__}"))
+                row = _row(job[0], job[2], "failed", f"worker failed: {type(e).__name__}")
+                done({**row, "shard": list(job[4])} if len(job) > 4 else row)
 
     return run
 
@@ -292,14 +422,32 @@ def run_batch(specs: list[str], out: str | Path, options: BatchOptions = BatchOp
         raise TlrError(f"output {out} exists and is not a folder")
     out.mkdir(parents=True, exist_ok=True)
     names = output_names(inputs)
-    jobs = [(str(p), str(out), n, options) for p, n in zip(inputs, names)]
+    if options.shard_s > 0 and options.live:
+        raise TlrError("shards are for every-frame runs: --shard-minutes cannot be used with --live")
+    jobs, shards_of = [], {}
+    for p, n in zip(inputs, names):
+        ranges = [(0, 0)]
+        if options.shard_s > 0 and not (out / n / "summary.json").is_file():
+            ranges = _plan_shards(str(p), options)
+        if len(ranges) > 1:
+            shards_of[n] = len(ranges)
+            jobs += [(str(p), str(out), n, options, (k, a, b)) for k, (a, b) in enumerate(ranges)]
+        else:
+            jobs.append((str(p), str(out), n, options))
     rows: dict[str, dict] = {}
+    pieces: dict[str, list[dict]] = {}
     t0 = time.perf_counter()
 
     def done(row: dict) -> None:
-        rows[row["name"]] = row
+        name = row["name"]
+        if name in shards_of:   # a shard: the recording is done when its last shard is
+            pieces.setdefault(name, []).append(row)
+            if len(pieces[name]) < shards_of[name]:
+                return
+            row = merge_shards(row["input"], str(out), name, pieces.pop(name), options)
+        rows[name] = row
         if progress:
-            progress(len(rows), len(jobs))
+            progress(len(rows), len(names))
 
     if ray_address:
         _ray_runner(ray_address, num_cpus, max_retries, dashboard)(jobs, done)
@@ -313,6 +461,21 @@ def run_batch(specs: list[str], out: str | Path, options: BatchOptions = BatchOp
         summary["events"] = _write_events(out, ordered)
     _write_summary(out, summary)
     return summary
+
+
+def _plan_shards(source: str, options: BatchOptions) -> list[tuple[int, int]]:
+    """The frame ranges of ``source``'s shards (one range when it cannot be told or is short)."""
+    from tlr.io.sources import open_source
+
+    try:
+        src = open_source(source, topic=options.topic)
+    except TlrError:
+        return [(0, 0)]   # it fails when it runs, with its own error
+    try:
+        n, fps = src.frame_count, src.fps
+    finally:
+        src.close()
+    return [(0, 0)] if not n else shard_ranges(n, fps, options.shard_s, options.overlap_s)
 
 
 def _summarise(rows: list[dict], wall_s: float, engine: str) -> dict:

@@ -610,6 +610,11 @@ def _args_batch(q) -> None:
     q.add_argument("--dashboard", action="store_true", help="with --ray auto: start Ray's dashboard")
     q.add_argument("--find", action="append", default=[], choices=("flashing", "red-approach", "state-change"),
                    help="scene mining: OUT/events.csv and a contact sheet per event (repeatable)")
+    q.add_argument("--shard-minutes", type=_non_negative, default=0.0, metavar="MIN",
+                   help="split recordings longer than this into shards of this length, one task each, tracks "
+                   "stitched across their overlap (default 0: never; a sharded recording gets no video or MCAP)")
+    q.add_argument("--shard-overlap-s", type=_positive_float, default=5.0, metavar="S",
+                   help="seconds each shard runs into the next (default 5)")
     q.add_argument("--topic", help="the recordings' image topic (default: each one's only one)")
     q.add_argument("--no-video", action="store_true", help="skip each annotated video (and the contact sheets)")
     q.add_argument("--mcap", action=argparse.BooleanOptionalAction, default=None,
@@ -632,7 +637,8 @@ def cmd_batch(args) -> int:
     elif ray == "off":
         ray = None
     options = BatchOptions(config=to_dict(cfg), live=args.live, video=not args.no_video, mcap=args.mcap,
-                           topic=args.topic, find=tuple(dict.fromkeys(args.find)))
+                           topic=args.topic, find=tuple(dict.fromkeys(args.find)), shard_s=60 * args.shard_minutes,
+                           overlap_s=args.shard_overlap_s)
     summary = run_batch(args.inputs, args.out, options, ray_address=ray, num_cpus=args.cpus_per_task,
                         max_retries=args.retries, dashboard=args.dashboard, progress=_Progress("recordings"))
     t = summary["totals"]

@@ -77,3 +77,21 @@ def test_lazy_folder_frames_decode_only_when_asked(tmp_path):
         items[1][2].get()
     with pytest.raises(TlrError, match="differs from the first"):
         items[2][2].get()
+
+
+def test_a_slice_of_a_video_is_frame_accurate(tmp_path):
+    """A shard of a video starts exactly at its first frame (sought, then checked), as does a
+    slice of a folder, without decoding the frames before it."""
+    import numpy as np
+
+    from tlr.io.sources import SliceSource, open_source
+    from tlr.synth.generator import SynthConfig, write_synth
+
+    write_synth(SynthConfig(width=320, height=180, frames=40, seed=3), tmp_path / "c", video=True)
+    video = str(next((tmp_path / "c").glob("*.mp4")))
+    every = [f for _, _, f in open_source(video)]
+    part = list(SliceSource(open_source(video), 17, 29))
+    assert [i for i, _, _ in part] == list(range(12))
+    assert all(np.array_equal(f, every[17 + i]) for i, _, f in part)
+    folder = list(SliceSource(open_source(str(tmp_path / "c" / "frames")), 5, 9))
+    assert len(folder) == 4 and [round(t, 4) for _, t, _ in folder] == [round(k / 30, 4) for k in range(5, 9)]

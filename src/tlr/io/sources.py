@@ -151,6 +151,64 @@ class VideoSource(FrameSource):
         self.cap.release()
 
 
+class SliceSource(FrameSource):
+    """Frames ``start`` to ``stop - 1`` of ``source`` (a shard of a long recording), yielded with
+    indices from 0 and the source's own times. A video file is sought to ``start`` (and the
+    position checked); other sources skip the frames before it without decoding them."""
+
+    def __init__(self, source: FrameSource, start: int, stop: int):
+        if not 0 <= start < stop:
+            raise TlrError(f"frame range {start}-{stop} is empty")
+        self.source, self.start, self.stop = source, int(start), int(stop)
+        self.fps, self.name = source.fps, f"{source.name}[{start}:{stop}]"
+        self.frame_count = stop - start if source.frame_count is None else max(0, min(stop, source.frame_count) - start)
+        for attr in ("timestamped", "topic", "msgtype"):
+            if hasattr(source, attr):
+                setattr(self, attr, getattr(source, attr))
+
+    @property
+    def truncated(self) -> bool:
+        return bool(getattr(self.source, "truncated", False))
+
+    def stamp_ns(self, index: int) -> int:
+        return self.source.stamp_ns(self.start + index)
+
+    @property
+    def t0_ns(self) -> int:
+        return self.source.stamp_ns(self.start)
+
+    @property
+    def reordered(self) -> int:
+        return getattr(self.source, "reordered", 0)
+
+    def _items(self, lazy: bool):
+        src = self.source
+        if isinstance(src, VideoSource) and src.is_file and self.start > 0:
+            src.cap.set(cv2.CAP_PROP_POS_FRAMES, self.start)
+            if int(src.cap.get(cv2.CAP_PROP_POS_FRAMES)) != self.start:
+                raise TlrError(f"{src.name}: cannot seek to frame {self.start}")
+            for k in range(self.stop - self.start):
+                ok, frame = src.cap.read()
+                if not ok or frame is None:
+                    return
+                yield k, (self.start + k) / src.fps, LazyFrame(frame=_as_bgr(frame)) if lazy else _as_bgr(frame)
+            return
+        for i, t, frame in src.lazy():
+            if i >= self.stop:
+                return
+            if i >= self.start:
+                yield i - self.start, t, frame if lazy else frame.get()
+
+    def __iter__(self):
+        return self._items(lazy=False)
+
+    def lazy(self):
+        return self._items(lazy=True)
+
+    def close(self) -> None:
+        self.source.close()
+
+
 def open_source(spec: str, fps: float = 30.0, topic: str | None = None) -> FrameSource:
     """A camera index (``"0"``), a URL (``rtsp://...``, ``http://...``), a drive recording (ROS 1
     ``.bag``, ROS 2 bag folder, ``.mcap``; ``topic`` picks its image topic), a folder of frames or

@@ -64,6 +64,16 @@ def frame_record(index: int, t: float, lights: Detections, stamp_ns: int | None 
     return rec
 
 
+def mot_lines(record: dict) -> list[str]:
+    """A ``lights.jsonl`` record's lights as MOT-challenge lines: frame (1-based), id, left, top,
+    width, height, confidence, -1, -1, -1."""
+    out = []
+    for lt in record["lights"]:
+        x1, y1, x2, y2 = lt["box"]
+        out.append(f"{record['frame'] + 1},{lt['id']},{x1:.1f},{y1:.1f},{x2 - x1:.1f},{y2 - y1:.1f},{lt['confidence']:.3f},-1,-1,-1\n")
+    return out
+
+
 def annotate(frame: np.ndarray, lights: Detections, fps: float | None = None) -> np.ndarray:
     labels = [f"#{int(tid)} {LightState(int(st)).label}{' flashing' if fl else ''} {float(conf):.2f}"
               for st, fl, conf, tid in zip(lights.state, lights.flashing, lights.score, lights.track_id)]
@@ -116,10 +126,7 @@ class Outputs:
         for sink in (self.foxglove, self.ros2):
             if sink is not None:
                 sink.write(stamp, record["lights"], frame)
-        for box, tid, conf in zip(lights.xyxy, lights.track_id, lights.score):
-            x1, y1, x2, y2 = (float(v) for v in box)
-            # MOT: frame (1-based), id, left, top, width, height, confidence, x, y, z
-            self.mot.write(f"{index + 1},{int(tid)},{x1:.1f},{y1:.1f},{x2 - x1:.1f},{y2 - y1:.1f},{float(conf):.3f},-1,-1,-1\n")
+        self.mot.write("".join(mot_lines(record)))
         if self.want_video and frame is not None:
             if self.writer is None:
                 h, w = frame.shape[:2]

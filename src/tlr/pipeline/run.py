@@ -30,14 +30,23 @@ def run_pipeline(input_spec: str, out: str | Path, config: PipelineConfig = Pipe
                  video: bool = True, detector=None, source_fps: float | None = None,
                  progress: Callable[[int, int | None], None] | None = None, topic: str | None = None,
                  mcap: bool | None = None, foxglove_port: int | None = None, ros2_bag: bool = False,
-                 serving: Callable[[int], None] | None = None) -> dict:
+                 serving: Callable[[int], None] | None = None, frames: tuple[int, int] | None = None) -> dict:
     """Run on ``input_spec`` (video file, folder, camera index, URL, drive recording; ``topic``
     picks a recording's image topic) and write the outputs to ``out``. ``mcap``: also write
     ``lights.mcap`` (None: when the input is a recording); ``ros2_bag``: the ROS topics as a ROS 2
     bag in ``out/ros2``; ``foxglove_port``: serve the same
     topics live on 127.0.0.1 (0: any free port), ``serving(port)`` is told which. Returns the
-    summary (also written as ``summary.json``)."""
+    summary (also written as ``summary.json``). ``frames``: only that range of the source's frames
+    (a shard; the outputs count from its first)."""
     source = open_source(input_spec, topic=topic)
+    if frames is not None:   # a shard: frames[0] .. frames[1] - 1, indexed from 0 in the outputs
+        from tlr.io.sources import SliceSource
+
+        try:
+            source = SliceSource(source, *frames)
+        except BaseException:
+            source.close()
+            raise
     recording = bool(getattr(source, "timestamped", False))
     mcap = recording if mcap is None else mcap
     try:
