@@ -80,8 +80,10 @@ def test_batch_in_process_records_failures_and_resumes(clips, tmp_path):
     shutil.rmtree(out / "clip1")
     (out / ".partial" / "clip1").mkdir(parents=True)
     (out / ".partial" / "clip1" / "lights.jsonl").write_text("{half")
-    again = run_batch(inputs, out, BatchOptions(video=False))
+    calls = []
+    again = run_batch(inputs, out, BatchOptions(video=False), progress=lambda *a: calls.append(a))
     assert [r["status"] for r in again["recordings"]] == ["skipped", "done", "skipped", "failed"]
+    assert calls[-1] == (4, 4, 20) and (1, 4, 20) in calls     # recordings done of all, frames processed
     _check_summary(out, again, done=3, failed=1)
 
 

@@ -155,7 +155,7 @@ def _row(source: str, name: str, status: str, error: str | None = None, summary:
 
 
 def process_one(source: str, out_root: str, name: str, options: BatchOptions,
-                shard: tuple[int, int, int] | None = None) -> dict:
+                shard: tuple[int, int, int] | None = None, on_frame: Callable[[], None] | None = None) -> dict:
     """Run one recording into ``out_root/name`` (staged in ``out_root/.partial/name``); skipped
     when complete already; a failure is returned as a ``failed`` row with its one-line error.
     ``shard`` (k, first frame, end frame): only those frames, into
@@ -177,7 +177,8 @@ def process_one(source: str, out_root: str, name: str, options: BatchOptions,
         summary = run_pipeline(source, partial, cfg, live=options.live, video=options.video and shard is None,
                                detector=_models(cfg), topic=options.topic,
                                mcap=options.mcap if shard is None else False,
-                               frames=None if shard is None else (shard[1], shard[2]))
+                               frames=None if shard is None else (shard[1], shard[2]),
+                               progress=None if on_frame is None else (lambda done, total: on_frame()))
     except TlrError as e:
         shutil.rmtree(partial, ignore_errors=True)
         return _row(source, name, "failed", str(e).splitlines()[0])
@@ -410,9 +411,11 @@ def _ray_runner(address: str, num_cpus: float, max_retries: int, dashboard: bool
 
 def run_batch(specs: list[str], out: str | Path, options: BatchOptions = BatchOptions(), *, ray_address: str | None = None,
               num_cpus: float = 1.0, max_retries: int = 3, dashboard: bool = False,
-              progress: Callable[[int, int], None] | None = None) -> dict:
+              progress: Callable[[int, int, int], None] | None = None) -> dict:
     """Every recording of ``specs`` into ``out``; returns the batch summary (also written as
-    ``summary.json`` and ``summary.csv``). ``ray_address``: None runs in this process."""
+    ``summary.json`` and ``summary.csv``). ``ray_address``: None runs in this process.
+    ``progress(recordings_done, recordings, frames_done)`` is called as frames are processed (in
+    this process) or as recordings and shards finish (on Ray)."""
     inputs = expand_inputs(specs)
     for kind in options.find:
         if kind not in EVENT_KINDS:
@@ -437,8 +440,16 @@ def run_batch(specs: list[str], out: str | Path, options: BatchOptions = BatchOp
     rows: dict[str, dict] = {}
     pieces: dict[str, list[dict]] = {}
     t0 = time.perf_counter()
+    count = {"frames": 0}
+
+    def frame() -> None:   # in this process: each processed frame
+        count["frames"] += 1
+        if progress:
+            progress(len(rows), len(names), count["frames"])
 
     def done(row: dict) -> None:
+        if ray_address and row["status"] == "done":   # on Ray: a task's frames when it ends
+            count["frames"] += row["frames"] or 0
         name = row["name"]
         if name in shards_of:   # a shard: the recording is done when its last shard is
             pieces.setdefault(name, []).append(row)
@@ -447,13 +458,13 @@ def run_batch(specs: list[str], out: str | Path, options: BatchOptions = BatchOp
             row = merge_shards(row["input"], str(out), name, pieces.pop(name), options)
         rows[name] = row
         if progress:
-            progress(len(rows), len(names))
+            progress(len(rows), len(names), count["frames"])
 
     if ray_address:
         _ray_runner(ray_address, num_cpus, max_retries, dashboard)(jobs, done)
     else:
         for job in jobs:
-            done(process_one(*job))
+            done(process_one(*job, on_frame=frame) if len(job) > 4 else process_one(*job, None, on_frame=frame))
     shutil.rmtree(out / ".partial", ignore_errors=True)
     ordered = [rows[n] for n in names]
     summary = _summarise(ordered, time.perf_counter() - t0, "ray" if ray_address else "in-process")

@@ -639,8 +639,19 @@ def cmd_batch(args) -> int:
     options = BatchOptions(config=to_dict(cfg), live=args.live, video=not args.no_video, mcap=args.mcap,
                            topic=args.topic, find=tuple(dict.fromkeys(args.find)), shard_s=60 * args.shard_minutes,
                            overlap_s=args.shard_overlap_s)
-    summary = run_batch(args.inputs, args.out, options, ray_address=ray, num_cpus=args.cpus_per_task,
-                        max_retries=args.retries, dashboard=args.dashboard, progress=_Progress("recordings"))
+    from tqdm import tqdm
+
+    bar = tqdm(unit=" frames", disable=not sys.stderr.isatty(), desc="recordings 0/?")
+
+    def progress(done: int, total: int, frames: int) -> None:
+        bar.set_description(f"recordings {done}/{total}", refresh=False)
+        bar.update(frames - bar.n)
+
+    try:
+        summary = run_batch(args.inputs, args.out, options, ray_address=ray, num_cpus=args.cpus_per_task,
+                            max_retries=args.retries, dashboard=args.dashboard, progress=progress)
+    finally:
+        bar.close()
     t = summary["totals"]
     print(f"{t['recordings']} recordings ({summary['engine']}): {t['done']} done, {t['skipped']} skipped (complete "
           f"already), {t['failed']} failed; {t['frames']} frames, {t['tracks']} tracks, {t['flashing_tracks']} flashing")
