@@ -75,6 +75,11 @@ def main():
     ap.add_argument("--frames", type=int, default=150)
     args = ap.parse_args()
     folder = clips(args.clips, args.frames)
+    import subprocess
+
+    probe = ("import time; t = time.perf_counter(); from tlr.batch import _models; "
+             "from tlr.pipeline.config import PipelineConfig; _models(PipelineConfig()); print(time.perf_counter() - t)")
+    load_s = float(subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.split()[-1])
     rows = [timed(folder, None), timed(folder, 1), timed(folder, 2)]
     for r in rows:
         print(r, flush=True)
@@ -86,8 +91,11 @@ def main():
     for r in rows:
         lines.append(f"| {r['engine']} | {r['recordings']} | {r['recording_min']:.2f} | {r['wall_s']:.1f} | "
                      f"{'-' if r['ray_start_s'] is None else r['ray_start_s']} | {r['throughput']:.2f} | {r['throughput'] / base['throughput']:.2f} |")
+    lines += ["", f"Loading the models (detector and state classifier, OpenVINO compile included) in a fresh process, "
+              f"which every worker does once: {load_s:.2f} s."]
     (ROOT / "benchmarks" / "results" / "fleet.md").write_text("\n".join(lines) + "\n")
-    (ROOT / "benchmarks" / "results" / "fleet.json").write_text(json.dumps({"machine": describe(), "rows": rows}, indent=1))
+    (ROOT / "benchmarks" / "results" / "fleet.json").write_text(json.dumps({"machine": describe(), "rows": rows,
+                                                                           "model_load_s": load_s}, indent=1))
     print("wrote benchmarks/results/fleet.md")
 
 

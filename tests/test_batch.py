@@ -131,7 +131,7 @@ def test_events_are_found_in_the_lights():
     assert len(ev) == 3
 
 
-def test_long_recordings_are_sharded_and_their_tracks_stitched(tmp_path):
+def test_long_recordings_are_sharded_and_their_tracks_stitched(tmp_path, monkeypatch):
     """90 frames in shards of 1 s overlapping by 0.5 s: the merged lights cover every frame once,
     a light that one unsharded run follows with one id keeps one id across both boundaries; the
     summary lists the shards and the tracks joined."""
@@ -141,9 +141,17 @@ def test_long_recordings_are_sharded_and_their_tracks_stitched(tmp_path):
     clip = tmp_path / "clip"
     write_synth(SynthConfig(width=1280, height=720, frames=90, seed=5, speed_mps=(2.0, 3.0)), clip)
     samples = read_dataset(clip / "labels.csv")
+    import tlr.batch
+    import tlr.pipeline.run
+
+    loads = []
+    real = tlr.pipeline.run.make_detector
+    monkeypatch.setattr(tlr.pipeline.run, "make_detector", lambda cfg: loads.append(1) or real(cfg))
+    tlr.batch._MODELS.clear()
     whole = run_batch([str(clip / "frames")], tmp_path / "whole", BatchOptions(video=False))
     cut = run_batch([str(clip / "frames")], tmp_path / "cut", BatchOptions(video=False, shard_s=1.0, overlap_s=0.5))
     assert whole["totals"]["done"] == cut["totals"]["done"] == 1
+    assert len(loads) == 1                    # four runs (one whole, three shards), the models loaded once
     s = json.loads((tmp_path / "cut" / "frames" / "summary.json").read_text())
     assert [sh["frames"] for sh in s["shards"]] == [[0, 45], [30, 75], [60, 90]] and s["stitched_tracks"] >= 1
     recs = [json.loads(line) for line in (tmp_path / "cut" / "frames" / "lights.jsonl").read_text().splitlines()]

@@ -133,14 +133,18 @@ _MODELS: dict = {}
 
 
 def _models(cfg):
-    """The detector (and classifier) for ``cfg``, loaded once per process: a Ray worker reuses
-    them for every recording it is given."""
+    """The detector and the state classifier (None when disabled) for ``cfg``, loaded once per
+    process: a Ray worker reuses them for every recording it is given."""
     from tlr.pipeline.run import make_detector
 
     key = (cfg.detector.model, cfg.detector.backend, cfg.detector.threads, cfg.detector.score_threshold,
-           tuple(cfg.detector.pyramid or ()))
+           tuple(cfg.detector.pyramid or ()), cfg.classifier.enabled, cfg.classifier.model)
     if key not in _MODELS:
-        _MODELS[key] = make_detector(cfg)
+        classifier = None
+        if cfg.classifier.enabled:
+            from tlr.classifier.runtime import StateClassifier
+            classifier = StateClassifier.from_config(cfg.classifier)
+        _MODELS[key] = (make_detector(cfg), classifier)
     return _MODELS[key]
 
 
@@ -174,8 +178,9 @@ def process_one(source: str, out_root: str, name: str, options: BatchOptions,
     shutil.rmtree(partial, ignore_errors=True)
     try:
         cfg = from_dict(PipelineConfig, options.config, "config") if options.config else PipelineConfig()
+        detector, classifier = _models(cfg)
         summary = run_pipeline(source, partial, cfg, live=options.live, video=options.video and shard is None,
-                               detector=_models(cfg), topic=options.topic,
+                               detector=detector, classifier=classifier, topic=options.topic,
                                mcap=options.mcap if shard is None else False,
                                frames=None if shard is None else (shard[1], shard[2]),
                                progress=None if on_frame is None else (lambda done, total: on_frame()))

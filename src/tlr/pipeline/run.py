@@ -30,7 +30,8 @@ def run_pipeline(input_spec: str, out: str | Path, config: PipelineConfig = Pipe
                  video: bool = True, detector=None, source_fps: float | None = None,
                  progress: Callable[[int, int | None], None] | None = None, topic: str | None = None,
                  mcap: bool | None = None, foxglove_port: int | None = None, ros2_bag: bool = False,
-                 serving: Callable[[int], None] | None = None, frames: tuple[int, int] | None = None) -> dict:
+                 serving: Callable[[int], None] | None = None, frames: tuple[int, int] | None = None,
+                 classifier=None) -> dict:
     """Run on ``input_spec`` (video file, folder, camera index, URL, drive recording; ``topic``
     picks a recording's image topic) and write the outputs to ``out``. ``mcap``: also write
     ``lights.mcap`` (None: when the input is a recording); ``ros2_bag``: the ROS topics as a ROS 2
@@ -52,7 +53,7 @@ def run_pipeline(input_spec: str, out: str | Path, config: PipelineConfig = Pipe
     try:
         det = detector or make_detector(config)
         pipe = Pipeline(config, det, live=live, keep_frames=video or mcap or ros2_bag or foxglove_port is not None,
-                        source_fps=source_fps)   # checks the config
+                        source_fps=source_fps, classifier=classifier)   # checks the config
         outputs = Outputs(out, video=video, fps=source.fps, mcap=mcap, foxglove_port=foxglove_port, ros2_bag=ros2_bag)
     except BaseException:
         source.close()
