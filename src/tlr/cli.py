@@ -27,40 +27,32 @@ def _size(text: str) -> tuple[int, int]:
         raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT like 1280x720, got {text!r}") from None
 
 
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
-    return v
+def _whole_number(low: int, high: int | None = None, what: str = "a whole number"):
+    """An argparse type: an integer in [low, high], with a one-line error naming the range."""
+    span = f">= {low}" if high is None else f"({low}-{high})"
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what} {span}, got {text!r}") from None
+        if v < low or (high is not None and v > high):
+            raise argparse.ArgumentTypeError(f"expected {what} {span}, got {v}" if high is not None
+                                             else f"must be >= {low}, got {v}")
+        return v
+
+    return parse
 
 
-def _port(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a port number (0-65535), got {text!r}") from None
-    if not 0 <= v <= 65535:
-        raise argparse.ArgumentTypeError(f"expected a port number (0-65535), got {v}")
-    return v
+_positive_int = _whole_number(1)
+_non_negative_int = _whole_number(0)
+_port = _whole_number(0, 65535, "a port number")
 
 
 def _positive_float(text: str) -> float:
     v = _number(text)
     if v <= 0:
         raise argparse.ArgumentTypeError(f"must be > 0, got {v:g}")
-    return v
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
     return v
 
 
