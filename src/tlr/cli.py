@@ -656,6 +656,22 @@ def cmd_batch(args) -> int:
     return 1 if t["failed"] else 0
 
 
+def _args_report(q) -> None:
+    q.add_argument("--out", required=True, help="folder for report.html (self-contained) and report.md")
+    q.add_argument("--results", default="benchmarks/results", help="the benchmarks' results files (default: "
+                   "benchmarks/results of this checkout)")
+    q.add_argument("--model", help="the detector the results are of, for its hash (default: the shipped one)")
+
+
+def cmd_report(args) -> int:
+    from tlr.detector.runtime import DEFAULT_MODEL
+    from tlr.report import build_report
+
+    for path in build_report(args.out, args.results, args.model or DEFAULT_MODEL):
+        print(f"wrote {path}")
+    return 0
+
+
 def _args_inspect(q) -> None:
     q.add_argument("recording", help="ROS 1 .bag, ROS 2 bag folder or .mcap file")
     q.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -804,6 +820,8 @@ COMMANDS = [
      _args_run, cmd_run),
     ("sub", "batch", "many recordings into one folder with one summary, on Ray or one after the other",
      _args_batch, cmd_batch),
+    ("sub", "report", "one HTML page and its Markdown twin from the benchmarks' results: tables beside the paper's, "
+     "figures", _args_report, cmd_report),
     ("sub", "inspect", "list a drive recording's topics, types, message counts, duration and image sizes",
      _args_inspect, cmd_inspect),
     ("ev", "pipeline", "whole-system precision/recall/FPS/state accuracy (paper Table 6)", _args_eval_pipeline, cmd_eval_pipeline),
