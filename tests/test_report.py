@@ -51,3 +51,27 @@ def test_report_without_results_is_one_line(tmp_path):
     p = subprocess.run([sys.executable, "-m", "tlr.cli", "report", "--out", str(tmp_path / "r"), "--results",
                         str(tmp_path)], capture_output=True, text=True, timeout=120)
     assert p.returncode != 0 and len(p.stderr.strip().splitlines()) == 1 and "run the benchmarks first" in p.stderr
+
+
+def test_report_of_this_repositorys_results_shows_their_numbers(tmp_path):
+    """The committed benchmark results: the whole-system table's cells, IDF1 and the paper's
+    t-test come out as the results file has them, and every figure is embedded."""
+    from pathlib import Path
+
+    from tlr.report import build_report
+
+    results = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+    if not (results / "pipeline.json").is_file():
+        pytest.skip("no committed pipeline results")
+    build_report(tmp_path, results, DEFAULT_MODEL)
+    html = (tmp_path / "report.html").read_text()
+    data = json.loads((results / "pipeline.json").read_text())
+    for seq, modes in data["results"].items():
+        r = modes["every-frame"]
+        cells = f"<td>{r['precision']:.3f}</td><td>{r['recall']:.3f}</td><td>{r['f1']:.3f}</td><td>{r['state_accuracy']:.3f}</td>"
+        ident = r.get("identity")
+        cells += f"<td>{ident['idf1']:.3f}</td><td>{ident['id_switches']}</td>" if ident else "<td>-</td><td>-</td>"
+        assert f"<td>{seq}</td><td>every-frame</td>" in html and cells in html, seq
+    t = data["t_tests"]["precision"]
+    assert f"<td>precision</td><td>{t['mean']:.3f}</td><td>{t['mu0']:.3f}</td>" in html
+    assert len(re.findall(r'src="data:image/png;base64,', html)) >= 5
