@@ -469,7 +469,7 @@ def run_batch(specs: list[str], out: str | Path, options: BatchOptions = BatchOp
         _ray_runner(ray_address, num_cpus, max_retries, dashboard)(jobs, done)
     else:
         for job in jobs:
-            done(process_one(*job, on_frame=frame) if len(job) > 4 else process_one(*job, None, on_frame=frame))
+            done(process_one(*job, on_frame=frame))
     shutil.rmtree(out / ".partial", ignore_errors=True)
     ordered = [rows[n] for n in names]
     summary = _summarise(ordered, time.perf_counter() - t0, "ray" if ray_address else "in-process")

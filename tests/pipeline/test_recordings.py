@@ -316,10 +316,16 @@ def test_live_mode_paces_a_recording_by_its_stamps(tmp_path):
     summary = run_pipeline(str(tmp_path / "r"), tmp_path / "out", PipelineConfig(), live=True, video=False,
                            detector=OracleDetector([]))
     wall = time.perf_counter() - t0
-    assert wall >= 0.8                           # index pacing at the mean rate would take 8 / 10 fps... no gap
+    assert wall >= 0.8
     assert summary["frames_read"] == 8
     records = [json.loads(line) for line in (tmp_path / "out" / "lights.jsonl").read_text().splitlines()]
     assert all(r["stamp_ns"] in stamps for r in records)
+    # the gap itself: pacing by index at the mean rate (8.75 fps) would offer a frame every 0.11 s
+    import tlr
+
+    arrived = [time.perf_counter() for _ in tlr.Recognizer(detector=OracleDetector([])).run(str(tmp_path / "r"), live=True)]
+    gaps = np.diff(arrived[1:])                  # (the first result also waits for the start)
+    assert len(arrived) == 8 and gaps.max() >= 0.35 and np.median(gaps) < 0.2, gaps
 
 
 def test_api_takes_recordings(tmp_path, synth_recording):

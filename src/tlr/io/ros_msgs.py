@@ -92,17 +92,22 @@ def msgdef(name: str) -> str:
     return typestore().generate_msgdef(name, ros_version=2)[0]
 
 
+def stamp(stamp_ns: int):
+    """A ``builtin_interfaces/msg/Time`` of ``stamp_ns`` (ns since the epoch)."""
+    return typestore().types["builtin_interfaces/msg/Time"](sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
+
+
 def traffic_lights_cdr(stamp_ns: int, lights: list[dict]) -> bytes:
     """``lights``: ``lights.jsonl``'s light records (id, elements)."""
     ts = typestore()
     T = ts.types
-    Time, Group, Element, Array = (T["builtin_interfaces/msg/Time"], T["autoware_perception_msgs/msg/TrafficLightGroup"],
-                                   T["autoware_perception_msgs/msg/TrafficLightElement"], T[TRAFFIC_LIGHTS])
+    Group, Element, Array = (T["autoware_perception_msgs/msg/TrafficLightGroup"],
+                             T["autoware_perception_msgs/msg/TrafficLightElement"], T[TRAFFIC_LIGHTS])
     groups = [Group(traffic_light_group_id=int(lt["id"]),
                     elements=[Element(color=e["color"], shape=e["shape"], status=e["status"],
                                       confidence=float(e["confidence"])) for e in lt["elements"]],
                     predictions=[]) for lt in lights]
-    msg = Array(stamp=Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000), traffic_light_groups=groups)
+    msg = Array(stamp=stamp(stamp_ns), traffic_light_groups=groups)
     return bytes(ts.serialize_cdr(msg, TRAFFIC_LIGHTS))
 
 
@@ -110,9 +115,8 @@ def rois_cdr(stamp_ns: int, frame_id: str, lights: list[dict], width: int, heigh
     """Each light's box, clipped to the frame, as a ``RegionOfInterest``."""
     ts = typestore()
     T = ts.types
-    Time, Header, Roi, Region, Array = (T["builtin_interfaces/msg/Time"], T["std_msgs/msg/Header"],
-                                        T["tier4_perception_msgs/msg/TrafficLightRoi"],
-                                        T["sensor_msgs/msg/RegionOfInterest"], T[ROIS])
+    Header, Roi, Region, Array = (T["std_msgs/msg/Header"], T["tier4_perception_msgs/msg/TrafficLightRoi"],
+                                  T["sensor_msgs/msg/RegionOfInterest"], T[ROIS])
     rois = []
     for lt in lights:
         x1, y1, x2, y2 = lt["box"]
@@ -120,6 +124,5 @@ def rois_cdr(stamp_ns: int, frame_id: str, lights: list[dict], width: int, heigh
         x2, y2 = int(max(x1 + 1, min(width, round(x2)))), int(max(y1 + 1, min(height, round(y2))))
         rois.append(Roi(roi=Region(x_offset=x1, y_offset=y1, height=y2 - y1, width=x2 - x1, do_rectify=False),
                         traffic_light_id=int(lt["id"]), traffic_light_type=0))
-    stamp = Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
-    msg = Array(header=Header(stamp=stamp, frame_id=frame_id), rois=rois)
+    msg = Array(header=Header(stamp=stamp(stamp_ns), frame_id=frame_id), rois=rois)
     return bytes(ts.serialize_cdr(msg, ROIS))

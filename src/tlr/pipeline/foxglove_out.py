@@ -142,8 +142,8 @@ class Ros2BagOutput:
         shape = frame.shape if frame is not None else (720, 1280)
         if frame is not None:
             ok, jpg = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, self.quality])
-            stamp = T["builtin_interfaces/msg/Time"](sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
-            msg = T["sensor_msgs/msg/CompressedImage"](header=T["std_msgs/msg/Header"](stamp=stamp, frame_id=FRAME_ID),
+            header = T["std_msgs/msg/Header"](stamp=ros_msgs.stamp(stamp_ns), frame_id=FRAME_ID)
+            msg = T["sensor_msgs/msg/CompressedImage"](header=header,
                                                        format="jpeg", data=jpg.reshape(-1))
             self.writer.write(self.image, stamp_ns, self.ts.serialize_cdr(msg, "sensor_msgs/msg/CompressedImage"))
         self.writer.write(self.lights, stamp_ns, ros_msgs.traffic_lights_cdr(stamp_ns, lights))

@@ -394,7 +394,10 @@ class Recognizer:
         return look
 
     def _note_brightness(self, tid: int, frame: np.ndarray, box: np.ndarray) -> None:
-        """A detection or window found ``tid`` at ``box``: the brightest its lamps have looked."""
+        """A detection or window found ``tid`` at ``box``: the brightest its lamps have looked
+        (only the dark hold reads it)."""
+        if not self.cfg.dark_hold.enabled:
+            return
         b = _brightness(frame, box)
         target = self.targets[tid]
         target.brightness = b if target.brightness is None else max(target.brightness, b)
