@@ -1,29 +1,9 @@
 """A description of the machine a benchmark ran on, for its results file; the synthetic drives
 the pipeline benchmarks share."""
 
-import os
-import platform
 from pathlib import Path
 
-
-def describe() -> str:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    flags = ""
-    try:
-        with open("/proc/cpuinfo") as f:
-            text = f.read()
-        flags = ", ".join(x for x in ("avx512f", "amx_bf16", "avx2") if x in text)
-    except OSError:
-        pass
-    return f"{cpu}; {os.cpu_count()} logical cores; {flags}; Python {platform.python_version()}; {platform.system()}"
+from tlr.machine import describe  # noqa: F401  (the benchmarks' results files name their machine)
 
 
 def pipeline_drive(seed: int, frames: int = 300) -> Path:

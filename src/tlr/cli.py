@@ -660,14 +660,36 @@ def _args_report(q) -> None:
     q.add_argument("--out", required=True, help="folder for report.html (self-contained) and report.md")
     q.add_argument("--results", default="benchmarks/results", help="the benchmarks' results files (default: "
                    "benchmarks/results of this checkout)")
-    q.add_argument("--model", help="the detector the results are of, for its hash (default: the shipped one)")
+    q.add_argument("--model", help="the detector the results are of, for its hash and the annotated frames "
+                   "(default: the shipped one)")
+    q.add_argument("--frames", nargs="+", metavar="LABELS[:SPLIT]",
+                   help="label files whose images give the strips of annotated frames (default: "
+                   + ", ".join(DEFAULT_FRAMES) + " where they exist)")
+    q.add_argument("--no-frames", action="store_true", help="no annotated frames")
+    q.add_argument("--rerun", nargs="?", type=float, const=30.0, default=0.0, metavar="MINUTES",
+                   help="first re-run the benchmarks behind the page (a source checkout), cheapest first, each only "
+                   "while its measured cost fits in MINUTES (default 30)")
+
+
+#: the annotated frames' default sources: in-domain val and the never-seen set, beside the checkout
+DEFAULT_FRAMES = ("../shared/data/dtld/labels.csv:val", "../shared/data/indonesia/labels.csv")
 
 
 def cmd_report(args) -> int:
     from tlr.detector.runtime import DEFAULT_MODEL
     from tlr.report import build_report
 
-    for path in build_report(args.out, args.results, args.model or DEFAULT_MODEL):
+    if args.rerun < 0:
+        raise TlrError(f"--rerun: minutes must be positive, got {args.rerun:g}")
+    if args.no_frames:
+        frames = []
+    elif args.frames:
+        frames = args.frames
+    else:
+        frames = [f for f in DEFAULT_FRAMES if Path(f.rsplit(":", 1)[0]).is_file()]
+    log = lambda msg: print(msg, file=sys.stderr, flush=True)
+    for path in build_report(args.out, args.results, args.model or DEFAULT_MODEL, frames=frames,
+                             rerun_minutes=args.rerun, log=log):
         print(f"wrote {path}")
     return 0
 

@@ -32,6 +32,25 @@ def test_mf_doubles_filters():
     assert 3.5 < b / a < 4.5
 
 
+def test_fusion_override_concatenates_on_the_same_network():
+    add = Detector(ModelConfig(variant="ours", width=0.25))
+    cat = Detector(ModelConfig(variant="ours", fusion="concat", width=0.25))
+    assert all(f.mode == "add" for f in add.fuse.values()) and all(f.mode == "concat" for f in cat.fuse.values())
+    assert cat.strides == add.strides and count_parameters(cat) > count_parameters(add)
+    with pytest.raises(TlrError, match="model.fusion must be add or concat"):
+        Detector(ModelConfig(fusion="sum"))
+
+
+def test_bf16_only_where_the_cpu_has_it(monkeypatch):
+    from tlr.detector import train as tr
+
+    monkeypatch.setattr(torch.ops.mkldnn, "_is_mkldnn_bf16_supported", lambda: False)
+    assert not tr.bf16_is_fast(torch.device("cpu"))
+    monkeypatch.setattr(torch.ops.mkldnn, "_is_mkldnn_bf16_supported", lambda: True)
+    assert tr.bf16_is_fast(torch.device("cpu"))
+    assert tr.bf16_is_fast(torch.device("cuda"))
+
+
 def test_config_errors_name_the_nearest_key():
     with pytest.raises(TlrError, match="did you mean 'width'"):
         from_dict(DetectorExperiment, {"model": {"widht": 0.5}})

@@ -19,11 +19,13 @@ VARIANTS = {
 @dataclass(frozen=True)
 class ModelConfig:
     """Network shape. ``variant`` picks a Table 3 row; ``strides`` overrides its output strides
-    (any subset of 4, 8, 16, 32 in increasing order)."""
+    (any subset of 4, 8, 16, 32 in increasing order) and ``fusion`` its fusion ("add" or "concat",
+    for the paper's claim that Add beats Concat on the same network)."""
 
     variant: str = "ours"
     width: float = 1.0                 # channel multiplier on top of the variant's
     strides: tuple[int, ...] | None = None
+    fusion: str | None = None
     num_classes: int = 4
     input_width: int = 512             # network input, pixels (multiple of the largest stride)
     input_height: int = 288
@@ -33,6 +35,10 @@ class ModelConfig:
             raise TlrError(f"model.variant must be one of {', '.join(VARIANTS)}, got {self.variant!r}")
         first, mult, fusion, strides = VARIANTS[self.variant]
         strides = tuple(self.strides) if self.strides else strides
+        if self.fusion is not None:
+            if self.fusion not in ("add", "concat"):
+                raise TlrError(f"model.fusion must be add or concat, got {self.fusion!r}")
+            fusion = self.fusion
         if list(strides) != sorted(set(strides)) or not set(strides) <= {4, 8, 16, 32}:
             raise TlrError(f"model.strides must be increasing values from 4, 8, 16, 32, got {strides}")
         if self.input_width % max(strides) or self.input_height % max(strides):

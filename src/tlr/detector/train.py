@@ -89,6 +89,18 @@ def save_checkpoint(path: Path, model, ema, optimizer, step: int, exp: DetectorE
     os.replace(tmp, path)
 
 
+def bf16_is_fast(device: torch.device) -> bool:
+    """Whether bf16 autocast pays on ``device``: always on a GPU; on a CPU only with native bf16
+    (AMX or AVX-512 BF16, which oneDNN reports). Without it bf16 is emulated: measured 6.3 s a step
+    against 0.59 s in float32 on an AVX2 CPU (docs/detector.md)."""
+    if device.type != "cpu":
+        return True
+    try:
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):
+        return False
+
+
 def train(exp: DetectorExperiment, *, resume: bool = False, max_steps: int | None = None, evaluate=None) -> Path:
     """Train, checkpointing to ``exp.train.out``; returns the last checkpoint's path.
     ``evaluate(predict, samples, score_threshold=) -> metrics`` (``tlr.eval.detection.
@@ -160,6 +172,10 @@ def train(exp: DetectorExperiment, *, resume: bool = False, max_steps: int | Non
         if rank == 0:   # the starting weights, for interpolating back towards them (tlr average --weights)
             save_checkpoint(out / "init.pt", model, ema, optimizer, 0, exp, None)
     net = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
+    bf16 = tc.bf16 and bf16_is_fast(device)
+    if tc.bf16 and not bf16:
+        log.warning("train.bf16: this CPU has no native bf16 (AMX or AVX-512 BF16), where bf16 is several "
+                    "times slower than float32; training in float32")
 
     def lr_at(s: int) -> float:  # linear warm-up, then cosine to 5 %
         if s < tc.warmup_steps:
@@ -190,7 +206,7 @@ def train(exp: DetectorExperiment, *, resume: bool = False, max_steps: int | Non
             images = images.to(device)
             if tc.channels_last:
                 images = images.contiguous(memory_format=torch.channels_last)
-            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=tc.bf16):
+            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=bf16):
                 outputs = net(images)
             loss, parts = detector_loss([o.float() for o in outputs], targets, strides, exp.loss)
             optimizer.zero_grad(set_to_none=True)
