@@ -3,6 +3,7 @@
 #   tlr train-classifier --config configs/classifier.yaml --export src/tlr/models/classifier.onnx
 # Measured results: src/tlr/models/classifier.md (written by that command).
 width: 16
+red_yellow: true       # a fifth class: red and amber lit together (DTLD labels 200 such train boxes)
 data:
   labels:
     - ../shared/data/dtld/labels.csv

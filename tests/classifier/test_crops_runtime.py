@@ -49,6 +49,26 @@ def test_shipped_classifier_reads_clear_heads(vertical):
             assert int(p.argmax()) == cls, (state, height, vertical, p)
 
 
+def test_a_fifth_class_red_yellow_counts_as_red_and_its_share_apart():
+    full = np.array([[0.1, 0.1, 0.1, 0.1, 0.6], [0.7, 0.1, 0.1, 0.1, 0.0]], np.float32)
+    probs, share = StateClassifier._split(full)
+    assert np.allclose(probs, [[0.7, 0.1, 0.1, 0.1], [0.7, 0.1, 0.1, 0.1]]) and np.allclose(share, [0.6 / 0.7, 0.0])
+    assert StateClassifier._split(full[:, :4])[1] is None
+
+
+@pytest.mark.skipif(not DEFAULT_CLASSIFIER.exists(), reason="no shipped classifier")
+@pytest.mark.parametrize("vertical", [True, False])
+def test_shipped_classifier_tells_red_and_amber_from_red(vertical):
+    clf = StateClassifier()
+    assert clf.red_yellow and clf.class_names == ["red", "yellow", "green", "off", "red_yellow"]
+    for height in (16, 24, 48):
+        frame, box = _scene(LightState.RED_YELLOW, height, vertical)
+        probs, share = clf.read(frame, box[None])
+        assert int(probs.argmax()) == 0 and share[0] > 0.5, (height, vertical, clf.full(frame, box[None]))
+        frame, box = _scene(LightState.RED, height, vertical)
+        assert clf.read(frame, box[None])[1][0] < 0.5, (height, vertical)
+
+
 @pytest.mark.skipif(not DEFAULT_CLASSIFIER.exists(), reason="no shipped classifier")
 def test_no_boxes_gives_no_rows_and_grey_frames_are_read():
     clf = StateClassifier()

@@ -311,6 +311,37 @@ def test_the_state_classifier_reads_every_seen_light_on_every_frame():
     assert calls and set(calls) == {1}
 
 
+class _RedAmberClassifier:
+    """A five-class classifier's reading: red, with the amber lamp's share ``share``."""
+
+    def __init__(self, share):
+        self.share = share
+
+    def read(self, frame, boxes):
+        n = len(boxes)
+        return np.tile(np.array([[0.97, 0.01, 0.01, 0.01]], np.float32), (n, 1)), np.full(n, self.share, np.float32)
+
+    def __call__(self, frame, boxes):
+        return self.read(frame, boxes)[0]
+
+
+@pytest.mark.parametrize("share, expected", [(0.9, LightState.RED_YELLOW), (0.05, LightState.RED)])
+def test_red_and_amber_together_is_reported_red_yellow(share, expected):
+    """Tracked and in the detector-only baseline alike: a red whose classifier sees the amber lamp
+    lit beside it is RED_YELLOW, a red alone stays RED."""
+    from tlr.pipeline.recognizer import detector_only_output
+
+    f = frame_with_light(100)
+    rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)), classifier=_RedAmberClassifier(share))
+    for i in range(6):
+        rec.track(i, f)
+        rec.apply_detection(i, det(100, (0.9, 0.05, 0.03, 0.02)), i, f)
+        out = rec.output(i, i / 30, f)
+    assert LightState(int(out.state[0])) is expected
+    base = detector_only_output(det(100, (0.9, 0.05, 0.03, 0.02)), f, PipelineConfig(), _RedAmberClassifier(share))
+    assert LightState(int(base.state[0])) is expected
+
+
 def test_classifier_every_second_frame_halves_its_calls_and_keeps_its_reading():
     from tlr.pipeline.config import ClassifierRunConfig
 

@@ -136,3 +136,18 @@ def test_flashing_survives_misread_frames():
     phase = [YELLOW] * 7 + [OFF] + [YELLOW] * 7 + [OFF] * 5 + [GREEN] + [OFF] * 4 + [GREEN] + [OFF] * 4
     out = feed(LightStateFilter(), phase * 5)
     assert all(fl and s is LightState.YELLOW for s, fl, _ in out[80:])
+
+
+def test_red_with_amber_is_reported_red_yellow_by_the_classifiers_share():
+    f = LightStateFilter()
+    out = [f.update(k / 30, RED, 1.0, 0.0) for k in range(6)]          # red alone
+    assert all(s is LightState.RED for s, _, _ in out)
+    out = [f.update((6 + k) / 30, RED, 1.0, 0.9) for k in range(6)]    # amber lit beside it
+    assert out[-1][0] is LightState.RED_YELLOW and out[0][0] is LightState.RED   # smoothed, not one frame
+    assert f.update(13 / 30, None)[0] is LightState.RED_YELLOW        # held while unseen, as it was
+    out = [f.update((14 + k) / 30, GREEN, 1.0, 0.9) for k in range(6)]
+    assert out[-1][0] is LightState.GREEN                              # the share is about reds only
+    g = LightStateFilter(StateConfig(red_yellow_share=1.5))            # switched off
+    assert all(g.update(k / 30, RED, 1.0, 0.95)[0] is LightState.RED for k in range(10))
+    h = LightStateFilter()                                             # a four-class classifier: no share
+    assert all(h.update(k / 30, RED)[0] is LightState.RED for k in range(10))

@@ -58,5 +58,7 @@ class ClassifierTrainConfig:
 @dataclass(frozen=True)
 class ClassifierExperiment:
     width: int = 16                    # channels of the first convolution
+    red_yellow: bool = False           # a fifth class, red and amber lit together (the German/UK/Austrian
+                                       # "get ready"); else it is learnt as red
     data: ClassifierData = field(default_factory=ClassifierData)
     train: ClassifierTrainConfig = field(default_factory=ClassifierTrainConfig)

@@ -1,4 +1,5 @@
-"""The state classifier: a small CNN on a 32x32 crop -> logits (red, yellow, green, off)."""
+"""The state classifier: a small CNN on a 32x32 crop -> logits (red, yellow, green, off, and
+red_yellow where it was trained with that class)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ def _block(cin: int, cout: int, stride: int) -> nn.Sequential:
 
 class StateNet(nn.Module):
     """Five 3x3 convolutions (three of stride 2: 32 -> 16 -> 8 -> 4 px), global average and max
-    pooling, one linear layer. Input: RGB in 0..1, (N, 3, S, S); output: (N, 4) logits. At width
+    pooling, one linear layer. Input: RGB in 0..1, (N, 3, S, S); output: (N, classes) logits. At width
     16 about 5.8 M multiply-adds a crop: it runs on every tracked light on every frame."""
 
     def __init__(self, width: int = 16, num_classes: int = 4):

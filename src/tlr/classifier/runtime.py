@@ -1,5 +1,6 @@
 """``StateClassifier(model)(frame, boxes) -> (N, 4)`` class probabilities (red, yellow, green,
-off) of each box's crop, on one thread, no torch: OpenVINO where it is installed (bf16 where the
+off) of each box's crop (a model with the fifth class red_yellow counts it as red there;
+``read`` gives its share apart, ``full`` every class), on one thread, no torch: OpenVINO where it is installed (bf16 where the
 CPU has it, a dynamic batch), else ONNX Runtime (fp32). Timings: docs/classifier.md."""
 
 from __future__ import annotations
@@ -31,7 +32,9 @@ class StateClassifier:
         self.path = path
         self.size = int(meta["tlr_input_size"])
         self.context = float(meta["tlr_context"])
-        self.class_names = meta["tlr_class_names"]
+        self.class_names = list(meta["tlr_class_names"])
+        #: whether the model tells red+amber (class 4) from red alone
+        self.red_yellow = self.class_names[4:5] == ["red_yellow"]
         self._run = lambda x: sess.run(None, {"crops": x})[0]
         self.backend = "onnxruntime"
         if backend != "onnxruntime":
@@ -61,12 +64,32 @@ class StateClassifier:
             frame = cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR)
         return crops_batch(frame, np.asarray(boxes, np.float32).reshape(-1, 4), self.size, self.context)
 
-    def probs_of_crops(self, crops_bgr: np.ndarray) -> np.ndarray:
+    def full_of_crops(self, crops_bgr: np.ndarray) -> np.ndarray:
+        """(N, classes) probabilities, every class of the model."""
         if len(crops_bgr) == 0:
-            return np.zeros((0, 4), np.float32)
+            return np.zeros((0, len(self.class_names)), np.float32)
         logits = np.asarray(self._run(network_input(crops_bgr)), np.float32)
         e = np.exp(logits - logits.max(1, keepdims=True))
         return (e / e.sum(1, keepdims=True)).astype(np.float32)
+
+    @staticmethod
+    def _split(full: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        if full.shape[1] == 4:
+            return full, None
+        probs = full[:, :4].copy()
+        probs[:, 0] += full[:, 4]            # red+amber is a red (stop) in the four classes
+        return probs, full[:, 4] / np.maximum(probs[:, 0], 1e-6)
+
+    def probs_of_crops(self, crops_bgr: np.ndarray) -> np.ndarray:
+        return self._split(self.full_of_crops(crops_bgr))[0]
+
+    def full(self, frame: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+        return self.full_of_crops(self.crops(frame, boxes))
+
+    def read(self, frame: np.ndarray, boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """(N, 4) probabilities as ``__call__``, and (N,) the share of red+amber in each red
+        (None for a model without that class)."""
+        return self._split(self.full(frame, boxes))
 
     def __call__(self, frame: np.ndarray, boxes: np.ndarray) -> np.ndarray:
         return self.probs_of_crops(self.crops(frame, boxes))

@@ -69,10 +69,14 @@ def _patch(frame: np.ndarray, box: np.ndarray, border: int) -> tuple[np.ndarray,
     return np.ascontiguousarray(patch), b
 
 
-def collect_patches(samples, *, min_height: float, real: bool) -> Patches:
+def class_names(exp: ClassifierExperiment) -> tuple[str, ...]:
+    return DETECTOR_CLASSES + (("red_yellow",) if exp.red_yellow else ())
+
+
+def collect_patches(samples, *, min_height: float, real: bool, red_yellow: bool = False) -> Patches:
     images, boxes, labels, heights = [], [], [], []
     for s in samples:
-        keep, classes, sizes = labelled_lights(s, min_height)
+        keep, classes, sizes = labelled_lights(s, min_height, red_yellow)
         if not keep:
             continue
         frame = read_image(s.image)
@@ -145,7 +149,7 @@ def sampling_weights(p: Patches, real_share: float) -> np.ndarray:
     for mask, share in groups:
         if not mask.any():
             continue
-        counts = np.bincount(p.labels[mask], minlength=4).astype(np.float64)
+        counts = np.bincount(p.labels[mask]).astype(np.float64)
         cw = np.where(counts > 0, 1 / np.sqrt(np.maximum(counts, 1)), 0)
         g = cw[p.labels] * mask
         w += share * g / g.sum()
@@ -158,7 +162,8 @@ def prepare(exp: ClassifierExperiment, out: Path) -> Patches:
     d = exp.data
     parts = []
     for path in d.labels:
-        parts.append(collect_patches(filter_split(read_dataset(path), d.split), min_height=d.min_height, real=True))
+        parts.append(collect_patches(filter_split(read_dataset(path), d.split), min_height=d.min_height, real=True,
+                                     red_yellow=exp.red_yellow))
     for folder in d.crop_folders:
         parts.append(collect_crop_folder(folder))
     if d.synth_stills:
@@ -167,7 +172,8 @@ def prepare(exp: ClassifierExperiment, out: Path) -> Patches:
             log.info("generating %d synthetic stills into %s", d.synth_stills, folder)
             # the generator's defaults, as `tlr synth --mode stills --seed S --frames N` writes them
             write_synth(SynthConfig(frames=d.synth_stills, seed=d.synth_seed, mode="stills"), folder)
-        parts.append(collect_patches(read_dataset(folder / "labels.csv"), min_height=d.min_height, real=False))
+        parts.append(collect_patches(read_dataset(folder / "labels.csv"), min_height=d.min_height, real=False,
+                                     red_yellow=exp.red_yellow))
     return concat(parts)
 
 
@@ -181,10 +187,11 @@ def train(exp: ClassifierExperiment, *, max_steps: int | None = None) -> Path:
     torch.manual_seed(t.seed)
     torch.set_num_threads(t.threads)
     patches = prepare(exp, out)
-    counts = {DETECTOR_CLASSES[k]: int(n) for k, n in enumerate(np.bincount(patches.labels, minlength=4))}
+    names = class_names(exp)
+    counts = {names[k]: int(n) for k, n in enumerate(np.bincount(patches.labels, minlength=len(names)))}
     log.info("%d training lights (%d real): %s", len(patches), int(patches.real.sum()), counts)
     weights = sampling_weights(patches, exp.data.real_share)
-    model = StateNet(exp.width).to(memory_format=torch.channels_last)
+    model = StateNet(exp.width, len(names)).to(memory_format=torch.channels_last)
     opt = torch.optim.AdamW(model.parameters(), lr=t.lr, weight_decay=t.weight_decay)
     total = t.epochs * t.steps_per_epoch if max_steps is None else min(max_steps, t.epochs * t.steps_per_epoch)
     rng = np.random.default_rng(t.seed)
@@ -215,7 +222,7 @@ def train(exp: ClassifierExperiment, *, max_steps: int | None = None) -> Path:
 
 def load_checkpoint(path: str | Path) -> tuple[StateNet, ClassifierExperiment]:
     ck, exp = read_checkpoint(path, ClassifierExperiment, "a tlr classifier")
-    return load_weights(StateNet(exp.width), ck["model"], path), exp
+    return load_weights(StateNet(exp.width, len(class_names(exp))), ck["model"], path), exp
 
 
 def export_onnx(checkpoint: str | Path, out: str | Path) -> dict:
@@ -232,7 +239,7 @@ def export_onnx(checkpoint: str | Path, out: str | Path) -> dict:
                           dynamic_axes={"crops": {0: "n"}, "logits": {0: "n"}}, opset_version=17, dynamo=False)
         m = onnx.load(str(tmp))
         meta = {"tlr_format": FORMAT, "tlr_input_size": s, "tlr_context": exp.data.context,
-                "tlr_class_names": list(DETECTOR_CLASSES), "tlr_config": asdict(exp), "tlr_code_version": __version__}
+                "tlr_class_names": list(class_names(exp)), "tlr_config": asdict(exp), "tlr_code_version": __version__}
         for k, v in meta.items():
             m.metadata_props.append(onnx.StringStringEntryProto(key=k, value=json.dumps(v)))
         onnx.save(m, str(tmp))
@@ -266,7 +273,7 @@ def write_card(model_path: str | Path, exp: ClassifierExperiment, config_path: s
     ck, _ = read_checkpoint(Path(exp.train.out) / "classifier.pt", ClassifierExperiment, "a tlr classifier")
     lines = [f"# State classifier `{model_path.name}`", "",
              f"Command: `tlr train-classifier --config {config_path} --export {model_path}`", "",
-             f"A {sum(p.numel() for p in StateNet(exp.width).parameters()):,}-parameter CNN on "
+             f"A {sum(p.numel() for p in StateNet(exp.width, len(class_names(exp))).parameters()):,}-parameter CNN on "
              f"{exp.data.size}x{exp.data.size} crops ({exp.data.context}x the box's longer side), "
              f"{ck['steps']} steps of {exp.train.batch_size}; {model_path.stat().st_size / 1e6:.2f} MB.", "",
              "Training lights: " + ", ".join(f"{k} {v}" for k, v in ck["train_lights"].items()) +
@@ -279,7 +286,7 @@ def write_card(model_path: str | Path, exp: ClassifierExperiment, config_path: s
         cells = [f"{b['accuracy']:.3f} (n={b['n']})" if b["accuracy"] is not None else "-" for b in r["by_size"].values()]
         acc = f"{r['accuracy']:.3f}" if r["accuracy"] is not None else "-"
         lines.append(f"| {name} | {r['n']} | {acc} | " + " | ".join(cells) + " |")
-    lines += ["", "Confusion (rows true, columns predicted: red, yellow, green, off):", ""]
+    lines += ["", f"Confusion (rows true, columns predicted: {', '.join(class_names(exp))}):", ""]
     for name, r in results.items():
         lines.append(f"- {name}: {r['confusion']}")
     card = model_path.with_suffix(".md")

@@ -59,6 +59,7 @@ class Target:
     corrected: int
     det_probs: np.ndarray | None = None
     clf_probs: np.ndarray | None = None
+    clf_red_yellow: float | None = None   # the classifier's share of red+amber in its red (5-class model)
     confirmed: bool = True         # False: started from one detection after a jump, not found again yet
     held: "Hold | None" = None     # its lamps went dark: held where it was (dark_hold)
     lit_t: float | None = None     # when it was last reported lit (red, yellow, green, red+yellow)
@@ -544,8 +545,10 @@ class Recognizer:
             due = seen & np.array([(int(tid) + index) % every == 0 or self.targets[int(tid)].clf_probs is None
                                    for tid in cur.track_id], bool)
             if due.any():
-                for tid, p in zip(cur.track_id[due], self.classifier(frame, cur.xyxy[due])):
+                probs, ry = read_classifier(self.classifier, frame, cur.xyxy[due])
+                for k, (tid, p) in enumerate(zip(cur.track_id[due], probs)):
                     self.targets[int(tid)].clf_probs = p
+                    self.targets[int(tid)].clf_red_yellow = None if ry is None else float(ry[k])
         for k, (tid, box, tconf) in enumerate(zip(cur.track_id, cur.xyxy, cur.score)):
             tid = int(tid)
             target = self.targets[tid]
@@ -561,7 +564,8 @@ class Recognizer:
             else:
                 probs = (light_colour(frame, box, target.det_probs, self.cfg.colour, target.clf_probs)
                          if seen[k] else None)
-            st, fl, c = target.filter.update(t, probs, float(tconf))
+            st, fl, c = target.filter.update(t, probs, float(tconf),
+                                             target.clf_red_yellow if probs is not None else None)
             if st in (LightState.RED, LightState.YELLOW, LightState.GREEN, LightState.RED_YELLOW):
                 target.lit_t = t
             states.append(int(st)); flashing.append(fl); conf.append(c)
@@ -638,14 +642,25 @@ def _usable(box: np.ndarray) -> bool:
     return bool(box[2] - box[0] >= 1 and box[3] - box[1] >= 1)
 
 
+def read_classifier(classifier, frame: np.ndarray, boxes: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """(N, 4) probabilities and the red+amber share of each red (None: the classifier has no such
+    class, or is a plain ``(frame, boxes) -> (N, 4)`` callable)."""
+    if hasattr(classifier, "read"):
+        return classifier.read(frame, boxes)
+    return classifier(frame, boxes), None
+
+
 def detector_only_output(dets: Detections, frame: np.ndarray, config: PipelineConfig, classifier=None) -> Detections:
     """The baseline: detections of this frame with colour from the same cues, no tracking."""
     states = []
     probs = dets.data.get("class_probs")
-    clf = classifier(frame, dets.xyxy) if classifier is not None and len(dets) else None
+    clf, ry = read_classifier(classifier, frame, dets.xyxy) if classifier is not None and len(dets) else (None, None)
     for i, box in enumerate(dets.xyxy):
         p = light_colour(frame, box, None if probs is None else probs[i], config.colour,
                          None if clf is None else clf[i])
-        states.append(int((LightState.RED, LightState.YELLOW, LightState.GREEN, LightState.OFF)[int(np.argmax(p))]))
+        st = (LightState.RED, LightState.YELLOW, LightState.GREEN, LightState.OFF)[int(np.argmax(p))]
+        if st is LightState.RED and ry is not None and ry[i] >= config.state.red_yellow_share:
+            st = LightState.RED_YELLOW
+        states.append(int(st))
     return Detections(dets.xyxy, score=dets.score, state=np.asarray(states, np.int8),
                       data={"age": np.zeros(len(dets), np.int64), "confirmed": np.zeros(len(dets), bool)})

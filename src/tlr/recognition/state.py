@@ -39,6 +39,9 @@ class StateConfig:
                                      # (a lamp flashing at up to flash_max_hz is lit and dark 0.2 s each)
     min_confidence: float = 0.35     # the state's smoothed probability below this: UNKNOWN
     green_min_confidence: float = 0.6   # ... for GREEN, this: a permissive state needs clearer evidence
+    red_yellow_share: float = 0.5    # a RED whose state classifier reads red+amber in at least this share
+                                     # of its red (smoothed; a classifier with that class) is reported
+                                     # RED_YELLOW; above 1: never
     leave_green_prob: float = 0.6    # a GREEN switches at once on one frame whose most likely class is
                                      # another at this probability (leaving GREEN is the safe direction);
                                      # 1.0 or more: the usual hysteresis
@@ -47,7 +50,7 @@ class StateConfig:
         require(self, yellow_after_red=("hold_red", "red_yellow", "allow"), smoothing="0..1", switch_margin=">=0",
                 switch_frames=">=1", hold_s=">=0", green_hold_s=">=0", flash_window_s=">0", flash_min_hz=">0",
                 flash_max_hz=">0", flash_min_cycles=">=1", flash_min_lit_share="0..1", flash_min_phase_s=">=0",
-                min_confidence="0..1", green_min_confidence="0..1", leave_green_prob=">=0")
+                min_confidence="0..1", green_min_confidence="0..1", leave_green_prob=">=0", red_yellow_share=">=0")
         if self.flash_min_hz >= self.flash_max_hz:
             raise TlrError(f"flash_min_hz: must be below flash_max_hz ({self.flash_max_hz:g}); found {self.flash_min_hz:g}")
 
@@ -65,6 +68,7 @@ class LightStateFilter:
         self._pending_frames = 0
         self._last_seen: float | None = None
         self._history: deque[tuple[float, int]] = deque()   # (t, lit class or OFF) per observed frame
+        self.red_yellow: float | None = None   # smoothed share of red+amber in the classifier's red
 
     # -- flashing ------------------------------------------------------------------------
     def _flash(self, t: float) -> int | None:
@@ -125,8 +129,16 @@ class LightStateFilter:
             self._history.append((t_to, 3))
 
     # -- the update ----------------------------------------------------------------------
-    def update(self, t: float, probs: np.ndarray | None, seen_confidence: float = 1.0
-               ) -> tuple[LightState, bool, float]:
+    def _shown(self, state: LightState) -> LightState:
+        """RED shown as RED_YELLOW where the classifier sees the amber lamp lit beside the red."""
+        if state is LightState.RED and self.red_yellow is not None and self.red_yellow >= self.cfg.red_yellow_share:
+            return LightState.RED_YELLOW
+        return state
+
+    def update(self, t: float, probs: np.ndarray | None, seen_confidence: float = 1.0,
+               red_yellow: float | None = None) -> tuple[LightState, bool, float]:
+        """``red_yellow``: the state classifier's share of red+amber in its red this frame (a
+        classifier with that class), else None."""
         c = self.cfg
         if probs is None:  # not seen: hold, then UNKNOWN; a GREEN is held only briefly
             if self._last_seen is None:
@@ -135,13 +147,16 @@ class LightStateFilter:
             limit = c.green_hold_s if self.state is LightState.GREEN else c.hold_s
             if gap > limit:
                 self.state, self.flashing = LightState.UNKNOWN, False
-                self.probs = None
+                self.probs, self.red_yellow = None, None
                 self._pending, self._pending_frames = None, 0
                 return LightState.UNKNOWN, False, 0.0
             conf = self._state_probability() * (1 - gap / limit) if self.state is not LightState.UNKNOWN else 0.0
-            return self.state, self.flashing, conf
+            return self._shown(self.state), self.flashing, conf
         probs = np.asarray(probs, np.float64)
         self._last_seen = t
+        if red_yellow is not None:
+            self.red_yellow = float(red_yellow) if self.red_yellow is None else \
+                (1 - c.smoothing) * self.red_yellow + c.smoothing * float(red_yellow)
         # the first observation (ever, or after the hold ran out) is the estimate: no uniform prior
         self.probs = probs.copy() if self.probs is None else (1 - c.smoothing) * self.probs + c.smoothing * probs
         self._history.append((t, int(np.argmax(probs))))
@@ -186,7 +201,7 @@ class LightStateFilter:
         conf = p * seen_confidence
         if p < (c.green_min_confidence if self.state is LightState.GREEN else c.min_confidence):
             return LightState.UNKNOWN, False, conf
-        return self.state, False, conf
+        return self._shown(self.state), False, conf
 
     def _state_probability(self) -> float:
         if self.state is LightState.RED_YELLOW:  # both lamps lit: either class is evidence
