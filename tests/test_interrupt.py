@@ -34,3 +34,41 @@ def test_ctrl_c_during_start_up_and_run_exits_130(tmp_path):
         assert p.returncode == 130, (delay, p.returncode, err)
         assert err.strip().splitlines()[-1] == "tlr: interrupted", (delay, err)
         assert not (out / "lights.jsonl").exists(), delay
+
+
+def test_ctrl_c_inside_a_native_modules_import_is_an_interruption(monkeypatch, capsys):
+    """pybind11 turns a KeyboardInterrupt during a native module's initialisation into
+    "ImportError: initialization failed" (seen with onnxruntime on a loaded machine): one line and
+    130 all the same, while the same error without Ctrl-C stays an error."""
+    import argparse
+
+    import tlr.cli as cli
+
+    def command(args):
+        try:
+            cli._command_interrupted(signal.SIGINT, None)   # what Ctrl-C does while a command runs
+        except KeyboardInterrupt:
+            raise ImportError("initialization failed") from None
+
+    def parser():
+        p = argparse.ArgumentParser()
+        p.set_defaults(func=command, verbose=False)
+        return p
+
+    exits = []
+    monkeypatch.setattr(cli, "build_parser", parser)
+    monkeypatch.setattr(cli.os, "_exit", lambda code: exits.append(code) or (_ for _ in ()).throw(SystemExit(code)))
+    monkeypatch.setattr(cli, "_SIGINT", [False])
+    saved = signal.getsignal(signal.SIGINT)
+    try:
+        with pytest.raises(SystemExit):
+            cli.main([])
+        assert exits == [130] and capsys.readouterr().err.strip() == "tlr: interrupted"
+        monkeypatch.setattr(cli, "_SIGINT", [False])
+        p = argparse.ArgumentParser()
+        p.set_defaults(func=lambda a: (_ for _ in ()).throw(ImportError("no module named x")), verbose=False)
+        monkeypatch.setattr(cli, "build_parser", lambda: p)
+        with pytest.raises(ImportError):
+            cli.main([])
+    finally:
+        signal.signal(signal.SIGINT, saved)

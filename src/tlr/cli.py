@@ -3,20 +3,33 @@ every ``TlrError`` becomes a one-line message on stderr and exit status 2."""
 
 from __future__ import annotations
 
-import argparse
-import json
-import logging
 import os
 import signal
 import sys
-import threading
-from pathlib import Path
+
+
+def _interrupted(*_):
+    """Ctrl-C before a command has started (imports, parsing): nothing to clean up yet."""
+    print("tlr: interrupted", file=sys.stderr, flush=True)
+    os._exit(130)
+
+
+# Run as a program (``python -m tlr.cli`` or the ``tlr`` script): Ctrl-C while the modules below
+# load is one line too, not a traceback (on a loaded machine the imports take a while).
+if __name__ == "__main__" or os.path.basename(getattr(sys.modules.get("__main__"), "__file__", None) or "") == "tlr":
+    signal.signal(signal.SIGINT, _interrupted)
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import logging  # noqa: E402
+import threading  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 # FFmpeg (inside OpenCV) prints its own decoder complaints straight to stderr; the CLI reports
 # bad videos itself in one line, so keep FFmpeg quiet unless the user asked otherwise.
 os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
 
-from tlr.errors import TlrError
+from tlr.errors import TlrError  # noqa: E402
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -873,12 +886,6 @@ def build_parser() -> argparse.ArgumentParser:
         q.set_defaults(func=func)
     return p
 
-def _interrupted(*_):
-    """Ctrl-C before a command has started (imports, parsing): nothing to clean up yet."""
-    print("tlr: interrupted", file=sys.stderr, flush=True)
-    os._exit(130)
-
-
 def main(argv: list[str] | None = None) -> int:
     on_main_thread = threading.current_thread() is threading.main_thread()
     if on_main_thread:
@@ -888,7 +895,8 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     finally:   # from here Ctrl-C is a KeyboardInterrupt again, so the command's own clean-up runs
         if on_main_thread:
-            signal.signal(signal.SIGINT, previous if previous is not None else signal.default_int_handler)
+            keep = previous is not None and previous not in (_interrupted, signal.default_int_handler)
+            signal.signal(signal.SIGINT, previous if keep else _command_interrupted)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:
         return args.func(args)
@@ -896,17 +904,37 @@ def main(argv: list[str] | None = None) -> int:
         print(f"tlr: error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        # Ctrl-C: outputs were discarded on the way up (staged folders, Outputs.discard). Leave
-        # at once, without the interpreter's teardown: a native runtime (OpenVINO) still
-        # compiling on its own threads would abort it ("terminate called...", exit 134).
-        print("tlr: interrupted", file=sys.stderr)
-        sys.stdout.flush()
-        sys.stderr.flush()
-        logging.shutdown()
-        os._exit(130)
+        _leave_interrupted()
     except OSError as e:
+        if _SIGINT[0]:
+            _leave_interrupted()
         print(f"tlr: error: {e.strerror or e}: {e.filename or ''}".rstrip(": "), file=sys.stderr)
         return 2
+    except Exception:
+        # Ctrl-C inside a native module's import comes out as another error (pybind11 turns it
+        # into "ImportError: initialization failed"): still an interruption, not a crash
+        if _SIGINT[0]:
+            _leave_interrupted()
+        raise
+
+
+_SIGINT = [False]   # whether Ctrl-C came while a command ran
+
+
+def _command_interrupted(signum, frame):
+    _SIGINT[0] = True
+    raise KeyboardInterrupt
+
+
+def _leave_interrupted():
+    """Ctrl-C: outputs were discarded on the way up (staged folders, Outputs.discard). Leave at
+    once, without the interpreter's teardown: a native runtime (OpenVINO) still compiling on its
+    own threads would abort it ("terminate called...", exit 134)."""
+    print("tlr: interrupted", file=sys.stderr)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    logging.shutdown()
+    os._exit(130)
 
 
 if __name__ == "__main__":
