@@ -247,7 +247,8 @@ def write_table(results: dict) -> None:
              "trained on DTLD + Apollo train (configs/ablation_table3.yaml). **val**: DTLD Duesseldorf + Kassel and "
              "Apollo 80-99; **cross**: udacity_site + indonesia, sources left out of training. Each row's operating "
              "point is its best F1 on val; cross is counted at it. FPS: the whole detect call at 1280x720 "
-             "(runtime, 2 threads, no pyramid), all rows timed side by side. The budget is short (the shipped model "
+             "(runtime, 2 threads, no pyramid), all rows timed side by side. Train min: wall time, with other work "
+             "sharing the two cores at times. The budget is short (the shipped model "
              "trained about 15x longer): it ranks designs by how fast they learn as well as by capacity.", "",
              "| row | params | train min | thr | val TP | FP | FN | P | R | **F1** | R < 16 | R 16-32 | R > 32 | "
              "cross TP | FP | FN | P | R | **F1** | R > 32 | FPS 1280x720 | paper P / R / FPS |",
