@@ -1,6 +1,7 @@
 """A description of the machine a benchmark ran on, for its results file; the synthetic drives
 the pipeline benchmarks share."""
 
+import subprocess
 from pathlib import Path
 
 from tlr.machine import describe  # noqa: F401  (the benchmarks' results files name their machine)
@@ -15,3 +16,13 @@ def pipeline_drive(seed: int, frames: int = 300) -> Path:
     if not (folder / "labels.csv").exists():
         write_synth(SynthConfig(frames=frames, seed=seed, flashing_prob=0.2), folder)
     return folder
+
+
+def run_logged(cmd: list[str], log: Path, cwd: Path) -> None:
+    """Run ``cmd`` with its output appended to ``log``; exit naming the log if it fails."""
+    with open(log, "a") as f:
+        f.write(f"$ {' '.join(cmd)}\n")
+        f.flush()
+        r = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, cwd=cwd)
+    if r.returncode:
+        raise SystemExit(f"failed ({r.returncode}): {' '.join(cmd)}; see {log}")

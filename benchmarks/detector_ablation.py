@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -31,7 +30,7 @@ from pathlib import Path
 import yaml
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _machine import describe  # noqa: E402
+from _machine import describe, run_logged  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data"
@@ -56,12 +55,7 @@ PAPER = {"ours": (0.853, 0.842, 17.92), "mf": (0.845, 0.838, 15.75), "br": (0.87
 
 
 def run(cmd: list[str], log: Path) -> None:
-    with open(log, "a") as f:
-        f.write(f"$ {' '.join(cmd)}\n")
-        f.flush()
-        r = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, cwd=ROOT)
-    if r.returncode:
-        raise SystemExit(f"failed ({r.returncode}): {' '.join(cmd)}; see {log}")
+    run_logged(cmd, log, ROOT)
 
 
 def row_config(base: dict, name: str, overrides: dict) -> dict:
@@ -101,12 +95,10 @@ def score(model: Path) -> dict:
         r = evaluate_detector(predict, samples, score_threshold=0.5)
         cache[name] = found
         sets.append((name, kind, samples, r))
-    pooled = {}
-    for kind in ("val", "cross"):
-        rows = [r["threshold_sweep_counts"] for _, k, _, r in sets if k == kind]
-        pooled[kind] = [{"threshold": cs[0]["threshold"], **{c: sum(x[c] for x in cs) for c in ("tp", "fp", "fn")}}
-                        for cs in zip(*rows)]
-    best = max(pooled["val"], key=lambda c: f1_of(c["tp"], c["fp"], c["fn"])[2])
+    val_sweeps = [r["threshold_sweep_counts"] for _, k, _, r in sets if k == "val"]
+    pooled = [{"threshold": cs[0]["threshold"], **{c: sum(x[c] for x in cs) for c in ("tp", "fp", "fn")}}
+              for cs in zip(*val_sweeps)]
+    best = max(pooled, key=lambda c: f1_of(c["tp"], c["fp"], c["fn"])[2])
     thr = best["threshold"]
     out = {"threshold": thr, "sets": {}}
     for name, kind, samples, _ in sets:   # counts and recall by height at the chosen threshold

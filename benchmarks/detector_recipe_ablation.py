@@ -16,12 +16,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 import yaml
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _machine import run_logged  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 OFF = {
@@ -37,12 +39,7 @@ OFF = {
 
 
 def run(cmd: list[str], log: Path) -> None:
-    with open(log, "a") as f:
-        f.write(f"$ {' '.join(cmd)}\n")
-        f.flush()
-        r = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, cwd=ROOT)
-    if r.returncode:
-        raise SystemExit(f"failed ({r.returncode}): {' '.join(cmd)}; see {log}")
+    run_logged(cmd, log, ROOT)
 
 
 def main() -> None:
