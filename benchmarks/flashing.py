@@ -1,11 +1,11 @@
 """Flashing lights: synthetic 1280x720 drives where every intersection flashes (yellow,
-sometimes red); the share of light-frames, on lights followed for at least 2.5 s, that the
-pipeline reports as flashing, and the states it reports for them (the real detector). Then, per
-ground-truth flashing light, the ids the pipeline gave it and the share of its frames reported
-flashing after its first two seconds, with a detector that is blind in the dark phases (the
-ground truth's lit boxes only: a real detector often misses a dark head), with the lost-target
-memory and the dark hold on and off, and the share of its dark-phase frames (after its first
-two seconds) on which it is reported at all.
+sometimes red). Per ground-truth flashing light: the ids the pipeline gave it, the share of its
+frames reported flashing after its first two seconds, the share of its dark-phase frames (after
+its first two seconds) on which it is reported at all, and GREEN reported on it; with the real
+detector (the camera's motion on and off; and the share of light-frames, on lights followed for
+at least 2.5 s, reported flashing, with their states), and with a detector that is blind in the
+dark phases (the ground truth's lit boxes only: a real detector often misses a dark head), with
+the lost-target memory, the dark hold and the camera's motion on and off.
 
     python benchmarks/flashing.py
 """
@@ -34,43 +34,63 @@ CACHE = ROOT / "benchmarks" / ".cache"
 def main():
     cfg = PipelineConfig()
     det = make_detector(cfg)
-    rows = []
+    rows, real = [], []
     for seed in (31, 32, 33):
-        folder = CACHE / f"flash_{seed}"
-        if not (folder / "labels.csv").exists():
-            write_synth(SynthConfig(frames=300, seed=seed, flashing_prob=1.0, speed_mps=(4.0, 7.0)), folder)
-        out = []
-        Pipeline(cfg, det).run(FolderSource(folder / "frames"), out.append)
-        old = [(bool(f), LightState(int(s)).label) for r in out
-               for f, s, a in zip(r.lights.flashing, r.lights.state, r.lights.data["age"]) if a >= 75]
-        share = sum(f for f, _ in old) / max(1, len(old))
-        rows.append({"seed": seed, "light_frames": len(old), "flashing_share": share,
-                     "states_when_flashing": dict(Counter(s for f, s in old if f)),
-                     "states_when_not": dict(Counter(s for f, s in old if not f))})
-        print(rows[-1])
-    blind = [per_light(seed, lost, hold) for seed in (31, 32, 33) for lost, hold in ((True, True), (True, False),
-                                                                                     (False, False))]
+        for motion in (True, False):
+            row, out = per_light(seed, True, True, motion, detector=det)
+            real.append(row)
+            if not motion:
+                continue
+            old = [(bool(f), LightState(int(s)).label) for r in out
+                   for f, s, a in zip(r.lights.flashing, r.lights.state, r.lights.data["age"]) if a >= 75]
+            share = sum(f for f, _ in old) / max(1, len(old))
+            rows.append({"seed": seed, "light_frames": len(old), "flashing_share": share,
+                         "states_when_flashing": dict(Counter(s for f, s in old if f)),
+                         "states_when_not": dict(Counter(s for f, s in old if not f))})
+            print(rows[-1])
+    blind = [per_light(seed, lost, hold, motion)[0] for seed in (31, 32, 33)
+             for lost, hold, motion in ((True, True, True), (True, True, False), (True, False, True), (False, False, True))]
     lines = ["# Flashing lights with the real detector", "", f"Machine: {describe()}", "Command: `python benchmarks/flashing.py`",
              "", "Synthetic 1280x720 drives, every intersection flashing (0.6-1.6 s period); light-frames of lights "
              "tracked for >= 75 frames (2.5 s).", "", "| seed | light-frames | reported flashing | states when flashing | states otherwise |",
              "|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['seed']} | {r['light_frames']} | {100 * r['flashing_share']:.0f} % | {r['states_when_flashing']} | {r['states_when_not']} |")
+    lines += ["", "## The real detector, per flashing light", "",
+              "The same per-light measures as below (ids on it, flashing after its first 2 s, reported in its dark "
+              "phases, GREEN), with the shipped detector, the camera's motion on and off.", "",
+              "| seed | camera motion | flashing lights | ids per light (mean, max) | reported flashing after 2 s "
+              "| reported in dark phases after 2 s | GREEN frames |", "|---|---|---|---|---|---|---|"]
+    for r in real:
+        lines.append(f"| {r['seed']} | {'on' if r['motion'] else 'off'} | {r['lights']} | {r['ids_mean']:.2f}, {r['ids_max']} | "
+                     f"{100 * r['flashing_share']:.0f} % | {100 * r['dark_share']:.0f} % | {r['green_frames']} |")
     lines += ["", "## A detector blind in the dark phases, per flashing light", "",
               "Ground-truth lit boxes only (dark heads never detected); per ground-truth light seen on >= 75 frames: "
               "the pipeline's ids on it (the nearest reported light within one box height of it), the share of its "
               "matched frames after its first 2 s reported flashing, the share of its dark-phase frames after its "
               "first 2 s on which it is reported at all; GREEN reported on it (never right: these lights flash "
               "yellow or red).", "",
-              "| seed | lost memory | dark hold | flashing lights | ids per light (mean, max) | reported flashing after 2 s "
-              "| reported in dark phases after 2 s | GREEN frames |",
-              "|---|---|---|---|---|---|---|---|"]
+              "| seed | lost memory | dark hold | camera motion | flashing lights | ids per light (mean, max) | "
+              "reported flashing after 2 s | reported in dark phases after 2 s | GREEN frames |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    onoff = lambda v: "on" if v else "off"
     for r in blind:
-        lines.append(f"| {r['seed']} | {'on' if r['lost'] else 'off'} | {'on' if r['hold'] else 'off'} | {r['lights']} | "
+        lines.append(f"| {r['seed']} | {onoff(r['lost'])} | {onoff(r['hold'])} | {onoff(r['motion'])} | {r['lights']} | "
                      f"{r['ids_mean']:.2f}, {r['ids_max']} | {100 * r['flashing_share']:.0f} % | "
                      f"{100 * r['dark_share']:.0f} % | {r['green_frames']} |")
+    lines += ["", "All three seeds pooled, per setting (the goals: ids per flashing light mean <= 1.1, flashing on >= 90 % "
+              "of its frames after its first 2 s, no GREEN):", "",
+              "| detector | lost memory | dark hold | camera motion | flashing lights | ids per light (mean) | "
+              "reported flashing after 2 s | GREEN frames |", "|---|---|---|---|---|---|---|---|"]
+    for which, group in (("real", real), ("blind in dark phases", blind)):
+        for key in dict.fromkeys((r["lost"], r["hold"], r["motion"]) for r in group):
+            rs = [r for r in group if (r["lost"], r["hold"], r["motion"]) == key]
+            ids = [n for r in rs for n in r["ids"]]
+            share = sum(r["flashing_reported"] for r in rs) / max(1, sum(r["flashing_frames"] for r in rs))
+            lines.append(f"| {which} | {onoff(key[0])} | {onoff(key[1])} | {onoff(key[2])} | {len(ids)} | "
+                         f"{sum(ids) / max(1, len(ids)):.2f} | {100 * share:.0f} % | {sum(r['green_frames'] for r in rs)} |")
     (ROOT / "benchmarks" / "results" / "flashing.md").write_text("\n".join(lines) + "\n")
-    (ROOT / "benchmarks" / "results" / "flashing.json").write_text(json.dumps({"real_detector": rows,
+    (ROOT / "benchmarks" / "results" / "flashing.json").write_text(json.dumps({"real_detector": rows, "real_per_light": real,
                                                                               "blind_in_dark": blind}, indent=1))
 
 
@@ -98,30 +118,55 @@ class LitOnly:
         return self.table[self.frames[key]]
 
 
-def per_light(seed: int, lost: bool, hold: bool) -> dict:
+def assign(sample, lights) -> dict[int, int]:
+    """Ground-truth track id -> the reported light on it, one to one (Hungarian, on centre
+    distance in ground-truth heights): within one height, of a height within a factor of 2."""
+    import numpy as np
+    from scipy.optimize import linear_sum_assignment
+
+    from tlr.boxes import centre_distance
+    if not len(sample.boxes) or not len(lights):
+        return {}
+    gh = np.maximum(sample.boxes[:, 3] - sample.boxes[:, 1], 2.0)
+    rh = np.maximum(lights.xyxy[:, 3] - lights.xyxy[:, 1], 1e-3)
+    cost = centre_distance(sample.boxes, lights.xyxy) / gh[:, None]
+    ratio = rh[None, :] / gh[:, None]
+    cost[(cost > 1.0) | (ratio < 0.5) | (ratio > 2.0)] = 1e6
+    rows, cols = linear_sum_assignment(cost)
+    return {int(sample.track_ids[i]): int(j) for i, j in zip(rows, cols) if cost[i, j] < 1e6}
+
+
+def per_light(seed: int, lost: bool, hold: bool, motion: bool = True, detector=None) -> tuple[dict, list]:
+    """Per ground-truth flashing light on drive ``seed``: the row of measures, and the pipeline's
+    output. ``detector``: the real one (default: ``LitOnly``, blind in the dark phases)."""
     import dataclasses
     import hashlib
 
     import numpy as np
 
-    from tlr.boxes import centre_distance
     from tlr.datasets import read_dataset
     from tlr.io.files import read_image
 
     folder = CACHE / f"flash_{seed}"
+    if not (folder / "labels.csv").exists():
+        write_synth(SynthConfig(frames=300, seed=seed, flashing_prob=1.0, speed_mps=(4.0, 7.0)), folder)
     samples = read_dataset(folder / "labels.csv")
-    det = LitOnly(samples)
-    for k, s in enumerate(samples):
-        det.frames[hashlib.sha1(read_image(s.image)[::7, ::7].tobytes()).hexdigest()] = k
+    det = detector
+    if det is None:
+        det = LitOnly(samples)
+        for k, s in enumerate(samples):
+            det.frames[hashlib.sha1(read_image(s.image)[::7, ::7].tobytes()).hexdigest()] = k
     cfg = PipelineConfig()
     cfg = dataclasses.replace(cfg, lost=dataclasses.replace(cfg.lost, enabled=lost),
-                              dark_hold=dataclasses.replace(cfg.dark_hold, enabled=hold))
+                              dark_hold=dataclasses.replace(cfg.dark_hold, enabled=hold),
+                              camera_motion=dataclasses.replace(cfg.camera_motion, enabled=motion))
     out = []
     Pipeline(cfg, det).run(FolderSource(folder / "frames"), out.append)
     frames_of: dict[int, list[int]] = {}
     for k, s in enumerate(samples):
         for tid in s.track_ids:
             frames_of.setdefault(int(tid), []).append(k)
+    assigned = [assign(s, r.lights) for s, r in zip(samples, out)]
     ids_per, flashing, dark, green = [], [], [], 0
     for tid, ks in frames_of.items():
         if len(ks) < 75 or not any(samples[k].flashing[list(samples[k].track_ids).index(tid)] for k in ks):
@@ -130,11 +175,9 @@ def per_light(seed: int, lost: bool, hold: bool) -> dict:
         for k in ks:
             s, r = samples[k], out[k]
             mine = [int(t) == tid for t in s.track_ids]
-            gt = s.boxes[mine]
             is_dark = LightState(int(s.states[mine][0])) is LightState.OFF
-            d = centre_distance(gt, r.lights.xyxy)[0] if len(r.lights) else np.zeros(0)
-            j = int(d.argmin()) if len(d) else -1
-            found = j >= 0 and d[j] <= max(float(gt[0, 3] - gt[0, 1]), 2.0)
+            j = assigned[k].get(tid, -1)
+            found = j >= 0
             if is_dark and first is not None and r.t - first > 2.0:
                 dark.append(found)
             if not found:
@@ -146,12 +189,12 @@ def per_light(seed: int, lost: bool, hold: bool) -> dict:
                 flashing.append(bool(r.lights.flashing[j]))
         if ids:
             ids_per.append(len(ids))
-    row = {"seed": seed, "lost": lost, "hold": hold, "dark_share": float(np.mean(dark)) if dark else 0.0,
+    row = {"seed": seed, "lost": lost, "hold": hold, "motion": motion, "dark_share": float(np.mean(dark)) if dark else 0.0,
            "lights": len(ids_per), "ids_mean": float(np.mean(ids_per)) if ids_per else 0.0,
            "ids_max": max(ids_per, default=0), "flashing_share": float(np.mean(flashing)) if flashing else 0.0,
-           "green_frames": green}
-    print(row, flush=True)
-    return row
+           "green_frames": green, "ids": ids_per, "flashing_frames": len(flashing), "flashing_reported": int(sum(flashing))}
+    print({k: v for k, v in row.items() if k != "ids"}, flush=True)
+    return row, out
 
 
 if __name__ == "__main__":

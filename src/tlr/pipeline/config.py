@@ -7,6 +7,7 @@ from pathlib import Path
 
 from tlr.config import require
 from tlr.errors import TlrError
+from tlr.pipeline.camera_motion import CameraMotionConfig
 from tlr.pipeline.scene_cut import SceneCutConfig
 from tlr.recognition.buffer import BufferConfig
 from tlr.recognition.colour import ColourConfig
@@ -158,6 +159,7 @@ class PipelineConfig:
     scene_cut: SceneCutConfig = field(default_factory=SceneCutConfig)   # a cut ends every target
     lost: LostConfig = field(default_factory=LostConfig)
     dark_hold: DarkHoldConfig = field(default_factory=DarkHoldConfig)
+    camera_motion: CameraMotionConfig = field(default_factory=CameraMotionConfig)   # carries lost and held targets
     colour: ColourConfig = field(default_factory=ColourConfig)
     state: StateConfig = field(default_factory=StateConfig)
     detect_every: int = 3             # every-frame mode: detect on every n-th frame, track all

@@ -36,6 +36,7 @@ import numpy as np
 from tlr.boxes import centre_distance, iou_matrix, xyxy_to_cxcywh
 from tlr.config import validate_tree
 from tlr.errors import TlrError
+from tlr.pipeline import camera_motion
 from tlr.pipeline.config import PipelineConfig
 from tlr.pipeline.scene_cut import SceneCutDetector
 from tlr.recognition.buffer import InterFrameBuffer
@@ -80,8 +81,10 @@ class Hold:
 
 @dataclass
 class LostTarget:
-    """A target the buffer ended: its last box and motion (pixels a frame) on frame ``index`` at
-    ``t`` seconds, its texture (LBP histograms) and its state filter."""
+    """A target the buffer ended at ``t`` seconds: its last box (with the camera's motion: carried
+    by it to the current frame), its motion (pixels a frame; with the camera's motion: the part
+    that the camera's does not explain) since frame ``index``, its texture (LBP histograms) and
+    its state filter."""
 
     box: np.ndarray
     velocity: np.ndarray
@@ -114,6 +117,8 @@ class Recognizer:
         self.current: Detections = Detections.empty()
         self.frame_index = -1
         self._scene_cut = SceneCutDetector(config.scene_cut)
+        self._camera = camera_motion.CameraMotion(config.camera_motion)
+        self.motions: OrderedDict[int, np.ndarray] = OrderedDict()   # frame -> camera motion from the frame before
         self.scene_start = 0                    # first frame of the current scene
         self.scene_cuts = 0
         self.jump_frames: list[int] = []        # frames a jump started a new scene on (cuts included)
@@ -140,6 +145,17 @@ class Recognizer:
                 self._drop(tid)
             self.buffer.reset()
             self.history.clear()
+            self.motions.clear()
+            self._camera.reset()
+        m = self._camera(frame, active=bool(self.targets) or bool(self.lost))
+        self.motions[index] = m
+        while len(self.motions) > HISTORY_FRAMES:
+            self.motions.popitem(last=False)
+        for lost in self.lost.values():   # carried where the camera's motion takes them
+            lost.box = camera_motion.apply(m, lost.box)
+        for target in self.targets.values():
+            if target.held is not None:
+                target.held.box = camera_motion.apply(m, target.held.box)
         self.current = self.tracker.update(frame)
         self.frame_index = index
         self._fresh = set()
@@ -151,6 +167,26 @@ class Recognizer:
         self.history[index] = {int(t): b.copy() for t, b in zip(self.current.track_id, self.current.xyxy)}
         while len(self.history) > HISTORY_FRAMES:
             self.history.popitem(last=False)
+
+    def _carry(self, box: np.ndarray, since: int, until: int | None = None) -> np.ndarray:
+        """``box`` as it was on frame ``since``, carried by the camera's motion to frame ``until``
+        (the current frame)."""
+        until = self.frame_index if until is None else until
+        for k, m in self.motions.items():
+            if since < k <= until:
+                box = camera_motion.apply(m, box)
+        return np.asarray(box, np.float32)
+
+    def _own_motion(self, tid: int, last: int) -> np.ndarray:
+        """``tid``'s motion in the image that the camera's does not explain (pixels a frame, over
+        up to 5 frames before ``last``): a light the car approaches drifts out from the centre."""
+        frames = [k for k in self.history if tid in self.history[k] and k <= last][-6:]
+        if len(frames) < 2:
+            return np.zeros(2, np.float32)
+        a, b = frames[0], frames[-1]
+        moved = self._carry(self.history[a][tid], a, b)
+        return ((xyxy_to_cxcywh(self.history[b][tid][None])[0, :2] - xyxy_to_cxcywh(moved[None])[0, :2])
+                / (b - a)).astype(np.float32)
 
     def apply_detection(self, det_index: int, dets: Detections, index: int, frame: np.ndarray,
                         det_frame: np.ndarray | None = None) -> None:
@@ -416,7 +452,7 @@ class Recognizer:
             last = self._last_corrected(tid) if lit else None
             if last is None:
                 return False
-            box = last[0]
+            box = self._carry(last[0], last[2])   # where the camera's motion has taken it since
             if target.brightness is None or target.brightness - _brightness(frame, box) < dc.min_darkening:
                 return False   # no lamp went dark there (a false detection's track, a light still lit)
             look = self._dark_head_at(tid, box, frame)
@@ -457,6 +493,8 @@ class Recognizer:
         if last is None:
             return
         box, v, at = last
+        if self.cfg.camera_motion.enabled:   # carried to this frame (from here on, each frame); heading: its own motion
+            box, v = self._carry(box, at), self._own_motion(tid, at)
         self.lost[tid] = LostTarget(box=box, velocity=v, index=at,
                                     t=self._t, texture=self.tracker.template(tid).lbp,
                                     filter=self.targets[tid].filter, first_frame=self.targets[tid].first_frame,
@@ -486,8 +524,8 @@ class Recognizer:
             ratio = max(c[3], 1e-3) / max(p[3], 1e-3)
             if not 1 / lc.max_size_ratio <= ratio <= lc.max_size_ratio:
                 continue
-            # where it was heading, or where it was (a light's own motion in the image is the
-            # camera's, which a second of extrapolation can overshoot)
+            # where it was heading, or where it was (a second of extrapolation can overshoot); with
+            # the camera's motion, both carried by it, the heading its own motion alone
             ahead = p[:2] + lost.velocity * (index - lost.index)
             d = min(float(np.linalg.norm(c[:2] - ahead)), float(np.linalg.norm(c[:2] - p[:2]))) / h
             if d > lc.match_distance or d >= best_d:
@@ -623,8 +661,10 @@ def _match_look(frame: np.ndarray, box: np.ndarray, look: np.ndarray, min_correl
     import cv2
 
     H, W = frame.shape[:2]
-    x1, y1, x2, y2 = _margin_box(box, frame.shape)
-    if x2 - x1 != look.shape[1] or y2 - y1 != look.shape[0]:   # its surround is leaving the frame: so is the head
+    m = max(float(box[3] - box[1]), 4 * LOOK_MARGIN_PX) / 4   # the look's corner as ``_margin_box`` puts it, and
+    x1, y1 = int(np.floor(box[0] - m)), int(np.floor(box[1] - m))   # its size (a box moved by a fraction of a pixel
+    x2, y2 = x1 + look.shape[1], y1 + look.shape[0]                 # can round to a surround a pixel wider)
+    if x1 < 0 or y1 < 0 or x2 > W or y2 > H:   # its surround is leaving the frame: so is the head
         return None
     r = int(max(3, np.ceil(0.5 * (box[3] - box[1]))))
     sx1, sy1, sx2, sy2 = max(0, x1 - r), max(0, y1 - r), min(W, x2 + r), min(H, y2 + r)
