@@ -105,6 +105,7 @@ class Recognizer:
 
     def reset(self) -> None:
         """Forget every light (a new drive); ``step`` counts frames from 0 again."""
+        from tlr.pipeline.config import DetectionSchedule
         from tlr.pipeline.recognizer import Recognizer as Tracks
 
         if self._classifier is None and self.config.classifier.enabled:
@@ -112,12 +113,14 @@ class Recognizer:
             self._classifier = StateClassifier.from_config(self.config.classifier)
         roi = self.detector.detect_rois if getattr(self.detector, "roi_capable", False) else None
         self._state = Tracks(self.config, roi_detector=roi, live=False, classifier=self._classifier)
+        self._schedule = DetectionSchedule(self.config)
         self._index = 0
 
     def step(self, frame: np.ndarray, t: float | None = None) -> Result:
         """Process the next frame (BGR uint8 (H, W, 3)) at time ``t`` seconds (None: its index
         over 30 fps) and return its lights. The detector runs on every ``detect_every``-th
-        frame, the tracker on all, as in ``run``'s every-frame mode."""
+        frame (or sooner, ``1 / detect_hz`` s after its last run), the tracker on all, as in
+        ``run``'s every-frame mode."""
         if not isinstance(frame, np.ndarray) or frame.dtype != np.uint8 or frame.ndim != 3 or frame.shape[2] != 3:
             got = f"{frame.dtype} {frame.shape}" if isinstance(frame, np.ndarray) else type(frame).__name__
             raise TlrError(f"frames must be BGR uint8 arrays of shape (H, W, 3), got {got}")
@@ -126,7 +129,7 @@ class Recognizer:
         rec = self._state
         jumps = len(rec.jump_frames)
         rec.track(i, frame, t)
-        if i % self.config.detect_every == 0 or len(rec.jump_frames) > jumps:
+        if self._schedule.due(i, t, force=len(rec.jump_frames) > jumps):
             rec.apply_detection(i, self.detector(frame), i, frame)
         rec.refine(i, frame)
         self._index += 1

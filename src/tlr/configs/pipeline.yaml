@@ -55,8 +55,13 @@ dark_hold:                 # a lit light the buffer would end is held (OFF) whil
   min_darkening: 40.0      # its box's brightest pixels this much darker (0..255) than the brightest found: a lamp went dark
   min_contrast: 8.0        # grey std of the box and its surround: a housing, not a plain surface
   min_correlation: 0.6     # that grey look, each frame, correlates at least this with the hold's first
-  min_similarity: 0.7      # its texture (LBP, Bhattacharyya) at least this alike to the template ...
+  min_similarity: 0.55     # its texture (LBP, Bhattacharyya) at least this alike to the template (lamp lit) ...
   texture_min_px: 12.0     # ... for lights this tall or taller (smaller: darkness and place decide)
+camera_motion:             # lost targets and held heads are carried where the camera's turn takes them
+  enabled: true
+  width: 320               # the frame is followed at this width
+  max_corners: 150         # corners followed a frame (Lucas-Kanade)
+  min_inliers: 12          # fewer corners than this agreeing on the shift: no motion known
 colour:
   hue_weight: 0.25         # cue exponents, measured in benchmarks/results/colour_cues.md
   position_weight: 0.0
@@ -71,7 +76,8 @@ state:
   green_min_confidence: 0.6 # ... and below this for GREEN (a wrong GREEN is the worst error)
   flash_min_lit_share: 0.25 # flashing: lit phases last at least this share of the period
   flash_min_phase_s: 0.1    # shorter lit or dark runs are misread frames, merged away before counting phases
-detect_every: 3            # every-frame mode: detect every 3rd frame
+detect_every: 3            # every-frame mode: detect every 3rd frame ...
+detect_hz: 10.0            # ... or sooner, 1/10 s after the last detection (a 10 fps source: every frame; 0: off)
 live_detect_every: 8       # live mode: detect the newest frame after every 8 frames tracked
 live_detect_when_idle: false # ... or also whenever the tracker has caught up and waits (docs/pipeline.md: measured)
 live_lazy_decode: false     # live mode from a folder: decode only the frames a thread takes (docs/pipeline.md: measured)

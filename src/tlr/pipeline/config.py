@@ -140,7 +140,9 @@ class DarkHoldConfig:
     min_contrast: float = 8.0         # grey std of the box and a quarter around it: a housing, not a plain surface
     min_correlation: float = 0.6      # each frame, the head is found again where its grey look (box and a quarter
                                       # around it, as the hold began) correlates at least this (matchTemplate)
-    min_similarity: float = 0.7       # texture (LBP, Bhattacharyya) at least this alike to the template ...
+    min_similarity: float = 0.55      # texture (LBP, Bhattacharyya) at least this alike to the template (its lamp lit:
+                                      # a real head gone dark measured 0.58-0.68 against it, benchmarks/real_flashing.py;
+                                      # 0.7 held none of them) ...
     texture_min_px: float = 12.0      # ... for lights at least this tall (smaller: darkness and place decide)
 
     def validate(self) -> None:
@@ -162,7 +164,10 @@ class PipelineConfig:
     camera_motion: CameraMotionConfig = field(default_factory=CameraMotionConfig)   # carries lost and held targets
     colour: ColourConfig = field(default_factory=ColourConfig)
     state: StateConfig = field(default_factory=StateConfig)
-    detect_every: int = 3             # every-frame mode: detect on every n-th frame, track all
+    detect_every: int = 3             # every-frame mode: detect on every n-th frame, track all ...
+    detect_hz: float = 10.0           # ... or sooner, once this long (1 / detect_hz s of the source's time) has passed
+                                      # since the last detection: a 10 fps source (KITTI, many bags) is detected on every
+                                      # frame, as a 30 fps one on every 3rd (0: detect_every alone)
     live_detect_every: int = 8        # live mode: detect the newest frame after every n frames tracked
                                       # (1 = a detector that never waits, the paper's loop)
     live_detect_when_idle: bool = False  # live mode: the detector also takes the newest frame whenever the tracker has
@@ -179,5 +184,25 @@ class PipelineConfig:
     seed: int = 0
 
     def validate(self) -> None:
-        require(self, detect_every=">=1", live_detect_every=">=1", duplicate_iou="0..1", min_track_confidence="0..1",
+        require(self, detect_every=">=1", detect_hz=">=0", live_detect_every=">=1", duplicate_iou="0..1", min_track_confidence="0..1",
                 queue_size=">=1", timeout_s=">0")
+
+
+class DetectionSchedule:
+    """Every-frame mode's detection frames: every ``detect_every``-th frame since the last
+    detection, or the first frame ``1 / detect_hz`` seconds or more after it (a slow source), or
+    a frame the caller forces (a jump). ``due(i, t)`` also books the detection when it says yes."""
+
+    def __init__(self, config: "PipelineConfig", every: int | None = None):
+        self.every = config.detect_every if every is None else every
+        self.period = 1.0 / config.detect_hz if config.detect_hz > 0 else None
+        self._last: tuple[int, float] | None = None
+
+    def due(self, index: int, t: float, force: bool = False) -> bool:
+        last = self._last
+        yes = (force or last is None or index - last[0] >= self.every
+               or (self.period is not None and t - last[1] >= self.period - 1e-6))
+        if yes:
+            self._last = (index, t)
+        return yes
+

@@ -18,7 +18,9 @@ A lit target whose lamps go dark (a flashing cycle's dark phase, a head between 
 often not detected; where the buffer would end it, it is *held* while the head is still there
 (``dark_hold``): pinned where it was, moving on at its last motion, reported with the state its
 dark lamps show (OFF, or flashing), for at most ``dark_hold.max_s``. A target that does end is
-*lost, not forgotten* (``lost``): a new target matching it resumes its id and history.
+*lost, not forgotten* (``lost``): a new target matching it resumes its id and history. Held and
+lost targets, which nothing sees, are carried each frame where the camera's turn takes the scene
+(``camera_motion``); a lost one also heads on at its own motion beyond the camera's.
 
 Two targets on one light (a window re-centred one onto its neighbour's light, or a late
 detection started a second one) are merged before the output: of two targets overlapping at

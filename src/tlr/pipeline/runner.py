@@ -5,8 +5,8 @@
 * **detection** runs the CNN: live, on the newest frame once the tracker has processed
   ``live_detect_every`` frames since the detector's last one (1: a loop on the newest frame, as in
   the paper), or (``live_detect_when_idle``) sooner when the tracker has caught up with the source
-  and waits for a frame; every-frame, on every ``detect_every``-th frame, running ahead of the tracker. Results
-  are stamped with their frame.
+  and waits for a frame; every-frame, on every ``detect_every``-th frame (sooner on a slow
+  source: ``detect_hz``), running ahead of the tracker. Results are stamped with their frame.
 * **tracking** owns the ``Recognizer``: propagates every target on each frame it takes, applies
   each detection (reconciled with the targets' state on the detection's frame), and emits the
   lights of the frame.
@@ -30,7 +30,7 @@ import numpy as np
 from tlr.config import validate_tree
 from tlr.errors import TlrError
 from tlr.io.sources import FrameSource
-from tlr.pipeline.config import PipelineConfig
+from tlr.pipeline.config import DetectionSchedule, PipelineConfig
 from tlr.pipeline.recognizer import Recognizer, detector_only_output
 from tlr.pipeline.scene_cut import SceneCutDetector
 from tlr.tracking.icft import warm_up
@@ -355,13 +355,13 @@ class _LiveRun:
 
 class _EveryFrameRun:
     """Every-frame mode's three threads: the reader feeds bounded queues (every frame to the
-    tracker; every ``detect_every``-th frame, and every frame after a jump, to the detector); the
+    tracker; the frames ``DetectionSchedule`` picks, and every frame after a jump, to the detector); the
     detector runs ahead; the tracker waits for the detection of each frame that has one."""
 
     def __init__(self, pipe: Pipeline, source: FrameSource, summary: RunSummary, rec: Recognizer, out_q: queue.Queue):
         self.pipe, self.source, self.summary, self.rec, self.out_q = pipe, source, summary, rec, out_q
         cfg = self.cfg = pipe.cfg
-        self.every = 1 if pipe.detector_only else cfg.detect_every
+        self.schedule = DetectionSchedule(cfg, every=1 if pipe.detector_only else None)
         self.track_q: queue.Queue = queue.Queue(maxsize=cfg.queue_size)
         self.det_q: queue.Queue = queue.Queue(maxsize=cfg.queue_size)
         self.results: dict[int, Detections] = {}
@@ -375,9 +375,10 @@ class _EveryFrameRun:
                 # a frame the tracker cannot follow from the previous one gets a detection of
                 # its own, so its lights are reported (Recognizer: unconfirmed)
                 cut, jump = self.continuity(frame, t) if not self.pipe.detector_only else (False, False)
-                if (i % self.every == 0 or jump) and not put(self.det_q, (i, t, frame)):
+                due = self.schedule.due(i, t, force=jump)
+                if due and not put(self.det_q, (i, t, frame)):
                     return
-                if not put(self.track_q, (i, t, frame, (cut, jump))):
+                if not put(self.track_q, (i, t, frame, (cut, jump), due)):
                     return
         finally:
             put(self.det_q, END)
@@ -416,8 +417,7 @@ class _EveryFrameRun:
                 item = pipe._get(self.track_q, "tracking thread")
                 if item is END:
                     return
-                i, t, frame, (cut, jump) = item
-                due = i % self.every == 0 or jump
+                i, t, frame, (cut, jump), due = item
                 dets = self._wait_result(i) if due else None
                 if dets is None and due:
                     return  # stopped
