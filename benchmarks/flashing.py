@@ -136,9 +136,11 @@ def assign(sample, lights) -> dict[int, int]:
     return {int(sample.track_ids[i]): int(j) for i, j in zip(rows, cols) if cost[i, j] < 1e6}
 
 
-def per_light(seed: int, lost: bool, hold: bool, motion: bool = True, detector=None) -> tuple[dict, list]:
+def per_light(seed: int, lost: bool, hold: bool, motion: bool = True, detector=None,
+              base: PipelineConfig | None = None) -> tuple[dict, list]:
     """Per ground-truth flashing light on drive ``seed``: the row of measures, and the pipeline's
-    output. ``detector``: the real one (default: ``LitOnly``, blind in the dark phases)."""
+    output. ``detector``: the real one (default: ``LitOnly``, blind in the dark phases); ``base``:
+    the config the switches apply to (default: the defaults)."""
     import dataclasses
     import hashlib
 
@@ -156,7 +158,7 @@ def per_light(seed: int, lost: bool, hold: bool, motion: bool = True, detector=N
         det = LitOnly(samples)
         for k, s in enumerate(samples):
             det.frames[hashlib.sha1(read_image(s.image)[::7, ::7].tobytes()).hexdigest()] = k
-    cfg = PipelineConfig()
+    cfg = PipelineConfig() if base is None else base
     cfg = dataclasses.replace(cfg, lost=dataclasses.replace(cfg.lost, enabled=lost),
                               dark_hold=dataclasses.replace(cfg.dark_hold, enabled=hold),
                               camera_motion=dataclasses.replace(cfg.camera_motion, enabled=motion))

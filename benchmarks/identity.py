@@ -1,7 +1,7 @@
 """Identities on the labelled sequences: IDF1, ID switches and fragmentations (py-motmetrics,
 through ``tlr eval pipeline``'s scoring) of the every-frame pipeline with the shipped detector:
-the default (lost-target memory carried by the camera's motion), the lost memory without the
-camera's motion, and no lost memory.
+the default, the previous release's settings (no camera motion, the dark hold's texture
+threshold 0.7), and the default without the lost memory.
 
     python benchmarks/identity.py
 
@@ -27,6 +27,18 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data"
 
 
+def settings(base: PipelineConfig) -> dict[str, PipelineConfig]:
+    """The default; the previous release's (no camera motion, the dark hold's texture at 0.7);
+    the default without the lost memory."""
+    return {
+        "default": base,
+        "0.4.0 (no camera motion, hold texture 0.7)": dataclasses.replace(
+            base, camera_motion=dataclasses.replace(base.camera_motion, enabled=False),
+            dark_hold=dataclasses.replace(base.dark_hold, min_similarity=0.7)),
+        "no lost memory": dataclasses.replace(base, lost=dataclasses.replace(base.lost, enabled=False)),
+    }
+
+
 def main() -> None:
     seqs = []
     if (SHARED / "udacity_site").exists():
@@ -38,23 +50,21 @@ def main() -> None:
     det = make_detector(base)
     rows = []
     for name, samples, frames in seqs:
-        for lost, motion in ((True, True), (True, False), (False, True)):
-            cfg = dataclasses.replace(base, lost=dataclasses.replace(base.lost, enabled=lost),
-                                      camera_motion=dataclasses.replace(base.camera_motion, enabled=motion))
+        for setting, cfg in settings(base).items():
             r = evaluate_pipeline(samples, frames, cfg, det)
-            rows.append({"sequence": name, "lost_memory": lost, "camera_motion": motion, **(r["identity"] or {}),
+            rows.append({"sequence": name, "setting": setting, **(r["identity"] or {}),
                          "precision": r["precision"], "recall": r["recall"], "state_accuracy": r["state_accuracy"]})
             print(rows[-1], flush=True)
-    lines = ["# Identities: the lost-target memory and the camera's motion on and off (every-frame, shipped detector)", "",
+    lines = ["# Identities: this release's settings against the previous one's and without the lost memory "
+             "(every-frame, shipped detector)", "",
              f"Machine: {describe()}", "Command: `python benchmarks/identity.py`", "",
              "IDF1, ID switches, fragmentations: py-motmetrics on the labelled frames (IoU >= 0.5); udacity_site's "
              "labels carry no track ids, so only its precision and recall are shown.", "",
-             "| sequence | lost memory | camera motion | IDF1 | ID switches | fragmentations | lights | P | R | state acc. |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+             "| sequence | setting | IDF1 | ID switches | fragmentations | lights | P | R | state acc. |",
+             "|---|---|---|---|---|---|---|---|---|"]
     f = lambda v, p=3: "-" if v is None else (f"{v:.{p}f}" if isinstance(v, float) else str(v))
     for r in rows:
-        lines.append(f"| {r['sequence']} | {'on' if r['lost_memory'] else 'off'} | {'on' if r['camera_motion'] else 'off'} | "
-                     f"{f(r.get('idf1'))} | "
+        lines.append(f"| {r['sequence']} | {r['setting']} | {f(r.get('idf1'))} | "
                      f"{f(r.get('id_switches'))} | {f(r.get('fragmentations'))} | {f(r.get('lights'))} | "
                      f"{r['precision']:.3f} | {r['recall']:.3f} | {f(r['state_accuracy'])} |")
     out = ROOT / "benchmarks" / "results"

@@ -12,8 +12,8 @@ pyramidal Lucas-Kanade (``cv2.calcOpticalFlowPyrLK``), and the shift most of the
 Only a shift: a turn or a pitch of the camera moves every distant point alike (a shift, for the
 small angles of a frame), while driving forward makes near things flow out fast and far ones
 barely, by depth: no single scale fits both, and a similarity fitted to the near road and walls
-(most of the corners) carries a distant light far off (measured on the flashing drives: a
-similarity fit lost the held dark heads it carried). The shift the far scene agrees on is the
+(most of the corners) scales a distant light's place by the near scene's growth (on the
+synthetic flashing drives the two were close: docs/pipeline.md). The shift the far scene agrees on is the
 camera's turn; what a light does beyond it (it drifts out from the centre as the car nears it) is
 its own motion, measured before it was lost (``Recognizer``).
 
