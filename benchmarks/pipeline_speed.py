@@ -4,6 +4,7 @@ over sequences (on live mode at 100 FPS offered). (Resident memory over a long r
 
     python benchmarks/pipeline_speed.py
     python benchmarks/pipeline_speed.py --model runs/cand.onnx --name cand   # another detector
+    python benchmarks/pipeline_speed.py --set camera_motion.enabled=false --name nocmc   # other settings
 
 Writes benchmarks/results/pipeline.{md,json} and pipeline_threads.png (with --name:
 pipeline_NAME.{md,json}, no plot).
@@ -60,8 +61,11 @@ def main():
     ap.add_argument("--synth-frames", type=int, default=300)
     ap.add_argument("--model", help="detector ONNX (default: the shipped one)")
     ap.add_argument("--name", help="results file suffix (default: none, the shipped model's table)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="override a pipeline config field, as tlr run --set (repeatable)")
     args = ap.parse_args()
-    cfg = PipelineConfig()
+    from tlr.config import load_config
+    cfg = load_config(None, PipelineConfig, args.set)
     if args.model:
         import dataclasses
         cfg = dataclasses.replace(cfg, detector=dataclasses.replace(cfg.detector, model=args.model))
@@ -87,7 +91,7 @@ def main():
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     lines = ["# Whole pipeline (paper Table 6) on this CPU", "", f"Machine: {describe()}",
              "Command: `python benchmarks/pipeline_speed.py" + (f" --model {args.model}" if args.model else "")
-             + (f" --name {args.name}" if args.name else "") + "`", "",
+             + "".join(f" --set {kv}" for kv in args.set) + (f" --name {args.name}" if args.name else "") + "`", "",
              "Live: frames offered at 100 frames/s (the paper's reading rate), tracker and detector always on the newest frame (dropped "
              "frames are not scored); live, 30 FPS source: the same at a car camera's rate (what a car sees; its FPS is the source's); every-frame: detection on every 3rd frame, tracking on all; detector-only: the "
              f"baseline, detection on every frame. Detector backend: {det.backend}, 1 inference thread.", "",

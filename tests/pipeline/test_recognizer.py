@@ -495,3 +495,16 @@ def test_a_dark_hold_is_bounded_and_needs_the_head():
     outs = _run(rec, [frame_with_light(150)] * 30 + [plain] * 40, lambda i: det(150) if i < 30 else EMPTY)
     assert all(len(o) == 0 for o in outs[45:])
 
+
+
+def test_a_light_followed_under_min_age_is_not_held():
+    """Lit for 0.6 s (a false detection's track on a blob that fades is short-lived), then dark:
+    not held (dark_hold.min_age_s, 1 s); lit for 1 s as in the test above: held."""
+    frames = [frame_with_light(150)] * 18 + [dark_head(150)] * 40
+    rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False), dark_hold=DarkHoldConfig(min_hits=3)))
+    outs = _run(rec, frames, lambda i: det(150) if i < 18 else EMPTY)
+    assert all(len(o) == 0 for o in outs[35:])
+    young = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False),
+                                      dark_hold=DarkHoldConfig(min_hits=3, min_age_s=0.5)))
+    outs = _run(young, frames, lambda i: det(150) if i < 18 else EMPTY)
+    assert all(len(o) == 1 for o in outs[35:])

@@ -51,7 +51,8 @@ lost:                      # a target the buffer ends is remembered; a new one t
 dark_hold:                 # a lit light the buffer would end is held (OFF) while its head is still there
   enabled: true
   max_s: 2.0               # at most this long
-  min_hits: 6              # only a light this many detections or windows found (not a false detection's short track)
+  min_age_s: 1.0           # only a light followed this long ...
+  min_hits: 6              # ... and this many detections or windows found (not a false detection's short track)
   min_darkening: 40.0      # its box's brightest pixels this much darker (0..255) than the brightest found: a lamp went dark
   min_contrast: 8.0        # grey std of the box and its surround: a housing, not a plain surface
   min_correlation: 0.6     # that grey look, each frame, correlates at least this with the hold's first

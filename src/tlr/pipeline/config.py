@@ -131,7 +131,10 @@ class DarkHoldConfig:
 
     enabled: bool = True
     max_s: float = 2.0                # held at most this long (the issue asks >= 1.5 s)
-    min_hits: int = 6                 # only a target that this many detections or windows found (a false
+    min_age_s: float = 1.0            # only a target followed this long (a false detection's track on a lamp-like
+                                      # blob that fades was held 1.3 s on synthetic seed 21 once the camera's motion
+                                      # carried its look; a real lamp is lit for longer before its first dark phase) ...
+    min_hits: int = 6                 # ... and that this many detections or windows found (a false
                                       # detection's short track is not held)
     min_darkening: float = 40.0       # its box's brightest pixels (95th percentile, 0..255) at least this much darker
                                       # than the brightest a detection found them: a lamp went dark there (measured on
@@ -146,7 +149,7 @@ class DarkHoldConfig:
     texture_min_px: float = 12.0      # ... for lights at least this tall (smaller: darkness and place decide)
 
     def validate(self) -> None:
-        require(self, max_s=">=0", min_hits=">=1", min_darkening="0..255", min_contrast=">=0", min_correlation="-1..1", min_similarity="0..1",
+        require(self, max_s=">=0", min_age_s=">=0", min_hits=">=1", min_darkening="0..255", min_contrast=">=0", min_correlation="-1..1", min_similarity="0..1",
                 texture_min_px=">=0")
 
 

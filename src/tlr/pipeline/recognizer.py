@@ -60,6 +60,7 @@ class Target:
     filter: LightStateFilter
     first_frame: int
     corrected: int
+    first_t: float = 0.0           # when its track started (a resumed target: the lost one's), seconds
     det_probs: np.ndarray | None = None
     clf_probs: np.ndarray | None = None
     clf_red_yellow: float | None = None   # the classifier's share of red+amber in its red (5-class model)
@@ -96,6 +97,7 @@ class LostTarget:
     filter: LightStateFilter
     first_frame: int
     hits: int = 1
+    first_t: float = 0.0
 
 
 class Recognizer:
@@ -386,10 +388,11 @@ class Recognizer:
             tid = self.tracker.add(seen, box, track_id=old, at=at, velocity=(float(v[0]), float(v[1])))
             lost.filter.note_dark(lost.t, self._t - 1e-3)
             self.targets[tid] = Target(filter=lost.filter, first_frame=lost.first_frame, corrected=index,
-                                       hits=lost.hits + 1)
+                                       hits=lost.hits + 1, first_t=lost.first_t)
             self.resumed += 1
         else:
-            self.targets[tid] = Target(filter=LightStateFilter(self.cfg.state), first_frame=index, corrected=index)
+            self.targets[tid] = Target(filter=LightStateFilter(self.cfg.state), first_frame=index, corrected=index,
+                                       first_t=self._t)
         if probs is not None:
             self.targets[tid].det_probs = probs
         self._note_brightness(tid, seen, box)
@@ -447,7 +450,8 @@ class Recognizer:
         when held."""
         dc = self.cfg.dark_hold
         target = self.targets.get(tid)
-        if not dc.enabled or dc.max_s <= 0 or target is None or not target.confirmed or target.hits < dc.min_hits:
+        if not dc.enabled or dc.max_s <= 0 or target is None or not target.confirmed or target.hits < dc.min_hits \
+                or (target.held is None and self._t - target.first_t < dc.min_age_s):
             return False
         if target.held is None:   # lit until lately (its state may read unknown as it darkens)
             lit = target.lit_t is not None and self._t - target.lit_t <= dc.max_s
@@ -500,6 +504,7 @@ class Recognizer:
         self.lost[tid] = LostTarget(box=box, velocity=v, index=at,
                                     t=self._t, texture=self.tracker.template(tid).lbp,
                                     filter=self.targets[tid].filter, first_frame=self.targets[tid].first_frame,
+                                    first_t=self.targets[tid].first_t,
                                     hits=self.targets[tid].hits)
         while len(self.lost) > lc.max_targets:
             self.lost.popitem(last=False)
