@@ -1,7 +1,7 @@
 """Identities on the labelled sequences: IDF1, ID switches and fragmentations (py-motmetrics,
 through ``tlr eval pipeline``'s scoring) of the every-frame pipeline with the shipped detector:
 the default, the previous release's settings (no camera motion, the dark hold's texture
-threshold 0.7), and the default without the lost memory.
+threshold 0.7, no minimum age), and the default without the lost memory.
 
     python benchmarks/identity.py
 
@@ -28,13 +28,13 @@ SHARED = ROOT.parent / "shared" / "data"
 
 
 def settings(base: PipelineConfig) -> dict[str, PipelineConfig]:
-    """The default; the previous release's (no camera motion, the dark hold's texture at 0.7);
-    the default without the lost memory."""
+    """The default; the previous release's (no camera motion, the dark hold's texture at 0.7 and
+    no minimum age; at 30 fps ``detect_hz`` changes nothing); the default without the lost memory."""
     return {
         "default": base,
-        "0.4.0 (no camera motion, hold texture 0.7)": dataclasses.replace(
+        "0.4.0 (no camera motion, hold texture 0.7, no hold age)": dataclasses.replace(
             base, camera_motion=dataclasses.replace(base.camera_motion, enabled=False),
-            dark_hold=dataclasses.replace(base.dark_hold, min_similarity=0.7)),
+            dark_hold=dataclasses.replace(base.dark_hold, min_similarity=0.7, min_age_s=0.0)),
         "no lost memory": dataclasses.replace(base, lost=dataclasses.replace(base.lost, enabled=False)),
     }
 
