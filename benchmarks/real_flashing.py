@@ -123,11 +123,11 @@ def on_head(record: dict, box: np.ndarray) -> dict | None:
 
 
 def score(kind: str, records: list[dict], truth: dict[int, str], boxes: dict[int, np.ndarray]) -> dict:
-    ids, flashing, dark_states, green, seen = [], [], [], 0, []
+    ids, flashing, dark_states, green = [], [], [], 0
+    heads = [on_head(r, boxes[FIRST + i]) for i, r in enumerate(records)]
+    seen = [h is not None for h in heads]
     first_t = None
-    for i, rec in enumerate(records):
-        light = on_head(rec, boxes[FIRST + i])
-        seen.append(light is not None)
+    for i, (rec, light) in enumerate(zip(records, heads)):
         if light is None:
             continue
         ids.append(light["id"])
@@ -144,7 +144,6 @@ def score(kind: str, records: list[dict], truth: dict[int, str], boxes: dict[int
         row["dark_phase_states"] = {s: dark_states.count(s) for s in sorted(set(dark_states))}
         row["dark_frames"] = sum(v == "dark" for v in truth.values())
     else:
-        heads = [on_head(r, boxes[FIRST + i]) for i, r in enumerate(records)]
         before = {x["id"] for x in heads[20:35] if x is not None}
         after = {x["id"] for x in heads[50:] if x is not None}
         row["id_before_cover"], row["ids_after_cover"] = sorted(before), sorted(after)

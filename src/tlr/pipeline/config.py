@@ -208,4 +208,3 @@ class DetectionSchedule:
         if yes:
             self._last = (index, t)
         return yes
-

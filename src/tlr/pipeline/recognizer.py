@@ -84,10 +84,9 @@ class Hold:
 
 @dataclass
 class LostTarget:
-    """A target the buffer ended at ``t`` seconds: its last box (with the camera's motion: carried
-    by it to the current frame), its motion (pixels a frame; with the camera's motion: the part
-    that the camera's does not explain) since frame ``index``, its texture (LBP histograms) and
-    its state filter."""
+    """A target the buffer ended at ``t`` seconds: its last box, carried by the camera's motion to
+    the current frame, its own motion beyond the camera's (pixels a frame) since frame ``index``,
+    its texture (LBP histograms) and its state filter."""
 
     box: np.ndarray
     velocity: np.ndarray
@@ -180,17 +179,6 @@ class Recognizer:
             if since < k <= until:
                 box = camera_motion.apply(m, box)
         return np.asarray(box, np.float32)
-
-    def _own_motion(self, tid: int, last: int) -> np.ndarray:
-        """``tid``'s motion in the image that the camera's does not explain (pixels a frame, over
-        up to 5 frames before ``last``): a light the car approaches drifts out from the centre."""
-        frames = [k for k in self.history if tid in self.history[k] and k <= last][-6:]
-        if len(frames) < 2:
-            return np.zeros(2, np.float32)
-        a, b = frames[0], frames[-1]
-        moved = self._carry(self.history[a][tid], a, b)
-        return ((xyxy_to_cxcywh(self.history[b][tid][None])[0, :2] - xyxy_to_cxcywh(moved[None])[0, :2])
-                / (b - a)).astype(np.float32)
 
     def apply_detection(self, det_index: int, dets: Detections, index: int, frame: np.ndarray,
                         det_frame: np.ndarray | None = None) -> None:
@@ -401,7 +389,9 @@ class Recognizer:
     # -- a target outlives its lamps -------------------------------------------------------
     def _last_corrected(self, tid: int) -> tuple[np.ndarray, np.ndarray, int] | None:
         """Where a detection last put ``tid`` (between detections, a tracker on a light that went
-        dark drifts), its motion then (pixels a frame, over up to 5 frames) and that frame."""
+        dark drifts), carried by the camera's motion to the current frame; its own motion then,
+        beyond the camera's (pixels a frame, over up to 5 frames: a light the car approaches
+        drifts out from the centre); and that frame."""
         last = self.targets[tid].corrected
         frames = [k for k in self.history if tid in self.history[k] and k <= last] or \
             [k for k in self.history if tid in self.history[k]]
@@ -411,9 +401,10 @@ class Recognizer:
         if len(frames) >= 2:
             a, b = frames[max(0, len(frames) - 6)], frames[-1]
             if b > a:
-                v = (xyxy_to_cxcywh(self.history[b][tid][None])[0, :2]
-                     - xyxy_to_cxcywh(self.history[a][tid][None])[0, :2]) / (b - a)
-        return np.asarray(self.history[frames[-1]][tid], np.float32).copy(), v.astype(np.float32), frames[-1]
+                moved = self._carry(self.history[a][tid], a, b)
+                v = (xyxy_to_cxcywh(self.history[b][tid][None])[0, :2] - xyxy_to_cxcywh(moved[None])[0, :2]) / (b - a)
+        at = frames[-1]
+        return self._carry(self.history[at][tid], at), v.astype(np.float32), at
 
     def _dark_head_at(self, tid: int, box: np.ndarray, frame: np.ndarray) -> np.ndarray | None:
         """The grey look (``_look``) of a dark head at ``box``: in the frame, its lamps dark, a
@@ -458,7 +449,7 @@ class Recognizer:
             last = self._last_corrected(tid) if lit else None
             if last is None:
                 return False
-            box = self._carry(last[0], last[2])   # where the camera's motion has taken it since
+            box = last[0]
             if target.brightness is None or target.brightness - _brightness(frame, box) < dc.min_darkening:
                 return False   # no lamp went dark there (a false detection's track, a light still lit)
             look = self._dark_head_at(tid, box, frame)
@@ -498,9 +489,7 @@ class Recognizer:
         last = self._last_corrected(tid)
         if last is None:
             return
-        box, v, at = last
-        if self.cfg.camera_motion.enabled:   # carried to this frame (from here on, each frame); heading: its own motion
-            box, v = self._carry(box, at), self._own_motion(tid, at)
+        box, v, at = last   # carried to this frame (from here on, each frame by ``track``)
         self.lost[tid] = LostTarget(box=box, velocity=v, index=at,
                                     t=self._t, texture=self.tracker.template(tid).lbp,
                                     filter=self.targets[tid].filter, first_frame=self.targets[tid].first_frame,
