@@ -8,7 +8,10 @@ detector shipped before it (v1) for the same steps, seed and schedule, and is sc
 Variants: ``control`` (v1's own recipe: configs/detector_stage3.yaml's data settings), ``all``
 (configs/detector_general.yaml), and ``all`` without each group in turn: ``no_sizes``
 (light_heights, background_scale), ``no_photometric`` (white balance, gamma, saturation, haze,
-vignette, JPEG), ``no_aspect``, ``no_paste``. A variant whose results exist is skipped (re-run safe).
+vignette, JPEG), ``no_aspect``, ``no_paste``; and ``all`` with one addition: ``plus_rendered``
+(rendered heads of 12-240 px, dark ones too, pasted into 30 % of the crops: data.paste_synth).
+``--tag`` keeps a second measurement of a variant apart (another machine: the rows of one table
+compare only within one tag). A variant whose results exist is skipped (re-run safe).
 Writes benchmarks/results/detector_recipe_ablation.{json,md}.
 """
 
@@ -35,6 +38,7 @@ OFF = {
     "no_photometric": {"white_balance": 0.0, "gamma": 0.0, "saturation": 0.0, "haze": 0.0, "vignette": 0.0, "jpeg": 0.0},
     "no_aspect": {"aspect_jitter": 0.0},
     "no_paste": {"paste_lights": 0.0},
+    "plus_rendered": {"paste_synth": 0.3},   # rendered heads of every size and state pasted in (tlr.detector.data)
 }
 
 
@@ -48,17 +52,18 @@ def main() -> None:
     ap.add_argument("--variants", nargs="+", default=list(OFF))
     ap.add_argument("--init", default="runs/detector_v1.onnx")
     ap.add_argument("--out", default="runs/ablation")
+    ap.add_argument("--tag", default="", help="a name for this set of measurements (e.g. the machine)")
     args = ap.parse_args()
     base = yaml.safe_load((ROOT / "configs" / "detector_general.yaml").read_text())
     results_path = ROOT / "benchmarks" / "results" / "detector_recipe_ablation.json"
     results = json.loads(results_path.read_text()) if results_path.exists() else {}
     py = sys.executable
     for name in args.variants:
-        key = f"{name}@{args.steps}"
+        key = f"{name}@{args.steps}" + (f"/{args.tag}" if args.tag else "")
         if key in results:
             print(f"{key}: done before, skipped")
             continue
-        folder = ROOT / args.out / name
+        folder = ROOT / args.out / (f"{name}_{args.tag}" if args.tag else name)
         folder.mkdir(parents=True, exist_ok=True)
         cfg = json.loads(json.dumps(base))
         cfg["data"].update(OFF[name])
@@ -81,11 +86,11 @@ def main() -> None:
                 (folder / sub).symlink_to(shared / sub, target_is_directory=True)
         run([py, "-m", "tlr.cli", "export", str(folder / "last.pt"), "--out", str(folder / "model.onnx"),
              "--score-threshold", "0.5"], log)
-        tag = f"ablation_{name}_{args.steps}"
+        tag = f"ablation_{name}_{args.steps}" + (f"_{args.tag}" if args.tag else "")
         run([py, str(ROOT / "benchmarks" / "cross_domain.py"), "--model", str(folder / "model.onnx"), "--name", tag], log)
         cd = json.loads((ROOT / "benchmarks" / "results" / f"cross_domain_{tag}.json").read_text())
         sets = {r["set"]: r for r in cd["sets"]}
-        results[key] = {"variant": name, "steps": args.steps, "train_min": round(train_min, 1),
+        results[key] = {"variant": name, "tag": args.tag, "machine": cd["machine"], "steps": args.steps, "train_min": round(train_min, 1),
                         "data": cfg["data"], "summary": cd["summary"],
                         "sets": {k: {m: v[m] for m in ("precision", "recall", "f1", "ap50", "recall_by_height",
                                                        "best_threshold")} for k, v in sets.items()}}
@@ -100,11 +105,12 @@ def write_table(results: dict, path: Path) -> None:
              "Each row fine-tunes the detector shipped before this recipe (v1: `git show 72d78af:src/tlr/models/detector.onnx`) "
              "for the same steps, seed 5, lr 1e-3 cosine, batch 16, 256x256 crops; scored at score >= 0.50, IoU >= 0.5.",
              "Command: `python benchmarks/detector_recipe_ablation.py --steps N`", "",
-             "| variant | steps | train min | in-domain val F1 | udacity_site F1 | indonesia P | R | F1 | AP50 | R > 32 px | best F1 (thr) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "Tag: rows measured together (one machine); compare rows within a tag.", "",
+             "| variant | tag | steps | train min | in-domain val F1 | udacity_site F1 | indonesia P | R | F1 | AP50 | R > 32 px | best F1 (thr) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for key, r in results.items():
         s, ind = r["sets"], r["sets"]["indonesia"]
-        lines.append(f"| {r['variant']} | {r['steps']} | {r['train_min']} | {r['summary']['in_domain_val_f1']:.3f} | "
+        lines.append(f"| {r['variant']} | {r.get('tag') or 'amx'} | {r['steps']} | {r['train_min']} | {r['summary']['in_domain_val_f1']:.3f} | "
                      f"{s['udacity_site']['f1']:.3f} | {ind['precision']:.3f} | {ind['recall']:.3f} | **{ind['f1']:.3f}** | "
                      f"{ind['ap50']:.3f} | {ind['recall_by_height']['>32']:.3f} | {ind['best_threshold']['f1']:.3f} "
                      f"({ind['best_threshold']['threshold']:.2f}) |")

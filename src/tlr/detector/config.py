@@ -83,6 +83,10 @@ class DataConfig:
     jpeg: float = 0.0                  # probability of JPEG re-compression at quality 25-90
     paste_lights: float = 0.0          # probability of pasting 1-3 real labelled lights from other images
     paste_heights: tuple[float, float] = (8.0, 160.0)  # their height in network pixels, log-uniform
+    paste_synth: float = 0.0           # probability of pasting 1-2 rendered heads (tlr.synth.heads; any state,
+                                       # dark ones too, on a pole or not, shaded and blurred like the crop)
+    paste_synth_heights: tuple[float, float] = (12.0, 240.0)  # their box's long side, network pixels, log-uniform
+    paste_synth_off: float = 0.15      # share of them drawn dark (every lamp off)
 
 
 @dataclass(frozen=True)

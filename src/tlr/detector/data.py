@@ -57,6 +57,8 @@ class CropDataset(torch.utils.data.Dataset):
         crop, boxes, cls = self._geometry(s, img, rng)
         if self.data.paste_lights and rng.random() < self.data.paste_lights:
             boxes, cls = self._paste(crop, boxes, cls, rng)
+        if self.data.paste_synth and rng.random() < self.data.paste_synth:
+            boxes, cls = paste_rendered(crop, boxes, cls, rng, self.data)
         f, boxes = self._photometric(crop, boxes, rng)
         rgb = np.clip(f, 0, 255)[..., ::-1] * (1 / 255.0)
         image = torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1), dtype=np.float32))
@@ -199,6 +201,69 @@ class CropDataset(torch.utils.data.Dataset):
             boxes = boxes.copy()
             boxes[:, [0, 2]] = cw - boxes[:, [2, 0]]
         return f, boxes
+
+
+#: states of the rendered heads, and how often each is drawn (lit ones; ``paste_synth_off`` adds dark heads)
+_RENDERED_STATES = ((LightState.RED, 0.38), (LightState.GREEN, 0.38), (LightState.YELLOW, 0.16), (LightState.RED_YELLOW, 0.08))
+
+
+def paste_rendered(crop: np.ndarray, boxes: np.ndarray, cls: np.ndarray, rng: np.random.Generator,
+                   d: DataConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Paste 1-2 procedurally rendered heads (``tlr.synth.heads``) into ``crop`` (uint8 BGR, in
+    place): any style, state or size in ``d.paste_synth_heights`` (large heads are what the real
+    training images lack: their lights are small, and magnifying them only blurs), dark heads at
+    ``d.paste_synth_off``, on a pole or mast arm or free, shaded towards the crop's own light and
+    blurred like it, so that neither a crisp edge nor a pure-black housing marks a pasted head.
+    Returns the boxes and classes with the new heads (their housing and plate) added; a head
+    that would overlap a box already there is skipped."""
+    from tlr.synth.generator import random_style
+    from tlr.synth.heads import composite, render_head
+
+    ch, cw = crop.shape[:2]
+    boxes, cls = list(boxes), list(cls)
+    f = None
+    for _ in range(int(rng.integers(1, 3))):
+        style = random_style(rng)
+        if rng.random() < d.paste_synth_off:
+            state = LightState.OFF
+        else:
+            states, p = zip(*_RENDERED_STATES)
+            state = style.shown(states[int(rng.choice(len(states), p=np.array(p) / sum(p)))])
+        long_side = math.exp(rng.uniform(*np.log(d.paste_synth_heights)))
+        long_side = min(long_side, 0.95 * (ch if style.vertical else cw))
+        layers = render_head(style, state, long_side)
+        bx1, by1, bx2, by2 = layers.box
+        bw, bh = bx2 - bx1, by2 - by1
+        if bw >= cw or bh >= ch or bw < 2 or bh < 2:
+            continue
+        x, y = rng.uniform(0, cw - bw), rng.uniform(0, ch - bh)    # the box, wholly inside the crop
+        region = np.array([x, y, x + bw, y + bh], np.float32)
+        if boxes and (iou_matrix(region[None], np.array(boxes)) > 0).any():
+            continue
+        if f is None:
+            f = crop.astype(np.float32)
+        ambient = f.reshape(-1, 3).mean(0)
+        k = rng.uniform(0.0, 0.3)   # the housing takes some of the scene's light (sky, haze)
+        layers.colour = layers.colour * (1 - k) + k * ambient[None, None, :] * layers.alpha[..., None]
+        sigma = rng.uniform(0.0, 0.6 + 0.01 * long_side)
+        if sigma > 0.3:
+            layers.colour, layers.alpha, layers.glow = (cv2.GaussianBlur(a, (0, 0), sigma)
+                                                        for a in (layers.colour, layers.alpha, layers.glow))
+        if rng.random() < 0.6:   # a post below (vertical heads) or a mast arm beside (horizontal ones)
+            grey = float(rng.uniform(40, 150))
+            t = max(1, int(round((bw if style.vertical else bh) * rng.uniform(0.12, 0.3))))
+            if style.vertical:
+                cx = int(round(x + bw / 2))
+                cv2.rectangle(f, (cx - t // 2, int(y + bh)), (cx + (t - 1) // 2, ch), (grey, grey, grey), -1)
+            else:
+                cy = int(round(y + bh / 2))
+                cv2.rectangle(f, (0, cy - t // 2), (int(x), cy + (t - 1) // 2), (grey, grey, grey), -1)
+        composite(f, layers, x - bx1, y - by1)
+        boxes.append(region)
+        cls.append(state.detector_class())
+    if f is not None:
+        crop[:] = np.clip(f, 0, 255).astype(np.uint8)
+    return np.array(boxes, np.float32).reshape(-1, 4), np.array(cls, np.int64)
 
 
 def collate(batch):

@@ -107,7 +107,8 @@ class CropPaster:
         return (float(x1), float(y1), float(x1 + w), float(y1 + h))
 
 
-def _random_style(rng: np.random.Generator) -> HeadStyle:
+def random_style(rng: np.random.Generator) -> HeadStyle:
+    """A head's look drawn from the mix the synthetic drives use (lamps, housing colour, plate, visors, glow)."""
     lamps = int(rng.choice([2, 3, 4], p=[0.08, 0.84, 0.08]))
     housing = [(30, 30, 30), (25, 25, 25), (20, 60, 40), (20, 150, 190), (55, 55, 55)][int(rng.choice(5, p=[0.45, 0.2, 0.12, 0.1, 0.13]))]
     return HeadStyle(lamps=lamps, vertical=bool(rng.random() < 0.85), housing_bgr=housing,
@@ -140,7 +141,7 @@ def _intersection(rng: np.random.Generator, cfg: SynthConfig, z: float, next_id:
         if rng.random() < cfg.occlusion_prob:
             occ = (float(rng.choice([-1, 1])), float(rng.uniform(0.15, 0.7)))
         lights.append(Light(track_id=next_id + k, x=x, y=y, z=lz, size_m=float(rng.uniform(0.85, 1.15)),
-                            style=_random_style(rng), controller=cross if rng.random() < 0.15 else ctrl,
+                            style=random_style(rng), controller=cross if rng.random() < 0.15 else ctrl,
                             pole=pole, dead=bool(rng.random() < cfg.dead_prob), occluder=occ,
                             crop_key=int(rng.integers(1 << 30))))
     return lights
