@@ -151,3 +151,12 @@ def test_red_with_amber_is_reported_red_yellow_by_the_classifiers_share():
     assert all(g.update(k / 30, RED, 1.0, 0.95)[0] is LightState.RED for k in range(10))
     h = LightStateFilter()                                             # a four-class classifier: no share
     assert all(h.update(k / 30, RED)[0] is LightState.RED for k in range(10))
+
+
+def test_a_new_green_waits_for_its_confirmation_frames():
+    f = LightStateFilter(StateConfig(green_confirm_frames=3))
+    out = feed(f, [GREEN, GREEN, OFF, GREEN, GREEN, GREEN, GREEN])
+    assert [s for s, _, _ in out[:5]] == [LightState.UNKNOWN] * 5     # a run of two broken by a dark frame
+    assert out[5][0] is LightState.GREEN and out[6][0] is LightState.GREEN
+    f = LightStateFilter(StateConfig(green_confirm_frames=3))
+    assert feed(f, [RED])[0][0] is LightState.RED                     # other colours are reported at once

@@ -39,6 +39,8 @@ class StateConfig:
                                      # (a lamp flashing at up to flash_max_hz is lit and dark 0.2 s each)
     min_confidence: float = 0.35     # the state's smoothed probability below this: UNKNOWN
     green_min_confidence: float = 0.6   # ... for GREEN, this: a permissive state needs clearer evidence
+    green_confirm_frames: int = 3    # a light first reported (or reported again after UNKNOWN) as GREEN only
+                                     # after this many observed frames in a row read green
     red_yellow_share: float = 0.5    # a RED whose state classifier reads red+amber in at least this share
                                      # of its red (smoothed; a classifier with that class) is reported
                                      # RED_YELLOW; above 1: never
@@ -50,7 +52,7 @@ class StateConfig:
         require(self, yellow_after_red=("hold_red", "red_yellow", "allow"), smoothing="0..1", switch_margin=">=0",
                 switch_frames=">=1", hold_s=">=0", green_hold_s=">=0", flash_window_s=">0", flash_min_hz=">0",
                 flash_max_hz=">0", flash_min_cycles=">=1", flash_min_lit_share="0..1", flash_min_phase_s=">=0",
-                min_confidence="0..1", green_min_confidence="0..1", leave_green_prob=">=0", red_yellow_share=">=0")
+                min_confidence="0..1", green_min_confidence="0..1", green_confirm_frames=">=1", leave_green_prob=">=0", red_yellow_share=">=0")
         if self.flash_min_hz >= self.flash_max_hz:
             raise TlrError(f"flash_min_hz: must be below flash_max_hz ({self.flash_max_hz:g}); found {self.flash_min_hz:g}")
 
@@ -66,6 +68,7 @@ class LightStateFilter:
         self.flashing = False
         self._pending: int | None = None
         self._pending_frames = 0
+        self._green_run = 0                     # observed frames in a row whose reading is green
         self._last_seen: float | None = None
         self._history: deque[tuple[float, int]] = deque()   # (t, lit class or OFF) per observed frame
         self.red_yellow: float | None = None   # smoothed share of red+amber in the classifier's red
@@ -148,7 +151,7 @@ class LightStateFilter:
             if gap > limit:
                 self.state, self.flashing = LightState.UNKNOWN, False
                 self.probs, self.red_yellow = None, None
-                self._pending, self._pending_frames = None, 0
+                self._pending, self._pending_frames, self._green_run = None, 0, 0
                 return LightState.UNKNOWN, False, 0.0
             conf = self._state_probability() * (1 - gap / limit) if self.state is not LightState.UNKNOWN else 0.0
             return self._shown(self.state), self.flashing, conf
@@ -160,6 +163,7 @@ class LightStateFilter:
         # the first observation (ever, or after the hold ran out) is the estimate: no uniform prior
         self.probs = probs.copy() if self.probs is None else (1 - c.smoothing) * self.probs + c.smoothing * probs
         self._history.append((t, int(np.argmax(probs))))
+        self._green_run = self._green_run + 1 if int(np.argmax(probs)) == 2 else 0
         # 1. flashing: a lamp alternating lit/dark is one state, not a flicker of states
         lit = self._flash(t)
         if lit is not None:
@@ -176,6 +180,8 @@ class LightStateFilter:
         # 3. hysteresis on the smoothed probabilities
         best = int(np.argmax(self.probs))
         if self.state is LightState.UNKNOWN:
+            if best == 2 and self._green_run < c.green_confirm_frames:   # a new GREEN waits for confirmation
+                return LightState.UNKNOWN, False, float(self.probs[2]) * seen_confidence
             self.state = _CLASS_STATE[best]
         else:
             cur = self._index(self.state)

@@ -1,0 +1,59 @@
+# The gentle generalising recipe (configs/detector_gentle.yaml, shipped in 0.3.0 as a weight mean
+# with its start) plus one change: procedurally rendered heads pasted into 30 % of the crops
+# (data.paste_synth: 12-240 network px, every state, 15 % dark, on posts and mast arms, shaded and
+# blurred like the crop). Large heads are what the real training images lack: their lights are
+# small and magnifying them only blurs (max_upscale), while phone photos and close junctions show
+# heads of 40-300 px. Same start, steps, seed and schedule as the gentle run, so the difference is
+# the rendered heads alone. Starts from the 0.1.0/0.2.0 weights:
+#   git show 72d78af:src/tlr/models/detector.onnx > runs/detector_v1.onnx
+# Measured results: docs/detector.md ("Generalisation") and src/tlr/models/MODEL_CARD.md.
+model:
+  variant: ours
+  width: 0.5
+  input_width: 1024
+  input_height: 576
+data:
+  labels:
+    - ../shared/data/dtld/labels.csv
+    - ../shared/data/apollo/labels.csv
+    - ../shared/data/udacity_site/labels.csv
+  split: train
+  synth_stills: 500
+  synth_paste: 300
+  paste_crops: ../shared/data/crops_isdc/train
+  paste_backgrounds: ../shared/data/tuebingen/frames
+  crop_width: 256
+  crop_height: 256
+  scale_jitter: [0.6, 1.6]
+  light_heights: [6, 240]      # network px, log-uniform
+  max_upscale: 2.5
+  background_scale: [0.3, 1.6]
+  aspect_jitter: 0.3
+  white_balance: 0.15
+  gamma: 0.4
+  saturation: 0.35
+  haze: 0.15
+  vignette: 0.15
+  jpeg: 0.3
+  paste_lights: 0.3
+  paste_heights: [8, 160]
+  paste_synth: 0.3             # rendered heads, 12-240 network px, every state, 15 % dark
+train:
+  seed: 5
+  epochs: 10
+  steps_per_epoch: 400
+  batch_size: 16
+  lr: 0.0003
+  warmup_steps: 100
+  workers: 1
+  threads: 2
+  out: runs/detector_rendered
+  init_from: runs/detector_v1.onnx
+  val_labels:
+    - ../shared/data/dtld/labels.csv
+    - ../shared/data/apollo/labels.csv
+  val_split: val
+  val_every: 5
+detect:
+  score_threshold: 0.35
+  nms_iou: 0.45
