@@ -6,7 +6,7 @@
 # heads of 40-300 px. Same start, steps, seed and schedule as the gentle run, so the difference is
 # the rendered heads alone. Starts from the 0.1.0/0.2.0 weights:
 #   git show 72d78af:src/tlr/models/detector.onnx > runs/detector_v1.onnx
-# Measured results: docs/detector.md ("Generalisation") and src/tlr/models/MODEL_CARD.md.
+# Measured (docs/detector.md, "Rendered heads"): never-seen recall up, udacity_site down; not shipped.
 model:
   variant: ours
   width: 0.5
