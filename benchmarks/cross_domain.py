@@ -14,7 +14,8 @@ The domain gap is in-domain val F1 minus never-seen F1, both at the model's oper
 The best threshold on the never-seen set is reported beside it: the operating point is chosen
 there (on the sweep of every never-seen set together), not on in-domain val.
 
-Writes benchmarks/results/cross_domain_<name>.{json,md}.
+Writes benchmarks/results/cross_domain_<name>.{json,md}. Leave-one-source-out trainings:
+benchmarks/leave_one_out.py.
 """
 
 from __future__ import annotations
