@@ -35,6 +35,7 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import describe, run_logged  # noqa: E402
+from cross_domain import best_threshold, pooled_sweep  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data"
@@ -46,11 +47,6 @@ LEFT_OUT = {"no_dtld": "dtld", "no_apollo": "apollo", "no_udacity": "udacity_sit
 SETS = (("dtld", "dtld/labels.csv", "val"), ("apollo", "apollo/labels.csv", "val"),
         ("udacity_site", "udacity_site/labels.csv", None), ("indonesia", "indonesia/labels.csv", None))
 WITH_VAL = ("dtld", "apollo")
-
-
-def f1_of(tp: int, fp: int, fn: int) -> tuple[float, float, float]:
-    p, r = tp / max(1, tp + fp), tp / max(1, tp + fn)
-    return p, r, 2 * p * r / max(1e-12, p + r)
 
 
 def row_config(base: dict, name: str) -> dict:
@@ -78,10 +74,7 @@ def score(model: Path, trained_on: tuple[str, ...]) -> dict:
             out.append(det(im, score_threshold=0.05))
             return out[-1]
         sweeps[name] = evaluate_detector(predict, samples, score_threshold=0.5)["threshold_sweep_counts"]
-    chooser = [sweeps[s] for s in WITH_VAL if s in trained_on]
-    pooled = [{"threshold": cs[0]["threshold"], **{c: sum(x[c] for x in cs) for c in ("tp", "fp", "fn")}}
-              for cs in zip(*chooser)]
-    thr = max(pooled, key=lambda c: f1_of(c["tp"], c["fp"], c["fn"])[2])["threshold"]
+    thr = best_threshold(pooled_sweep([{"threshold_sweep_counts": sweeps[s]} for s in WITH_VAL if s in trained_on]))["threshold"]
     out = {"threshold": thr, "chosen_on": [f"{s} val" for s in WITH_VAL if s in trained_on], "sets": {}}
     for name, _, _ in SETS:
         it = iter(found[name])

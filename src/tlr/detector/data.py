@@ -203,8 +203,9 @@ class CropDataset(torch.utils.data.Dataset):
         return f, boxes
 
 
-#: states of the rendered heads, and how often each is drawn (lit ones; ``paste_synth_off`` adds dark heads)
-_RENDERED_STATES = ((LightState.RED, 0.38), (LightState.GREEN, 0.38), (LightState.YELLOW, 0.16), (LightState.RED_YELLOW, 0.08))
+#: states of the rendered lit heads and how often each is drawn (``paste_synth_off`` adds dark heads)
+_RENDERED_STATES = (LightState.RED, LightState.GREEN, LightState.YELLOW, LightState.RED_YELLOW)
+_RENDERED_P = (0.38, 0.38, 0.16, 0.08)
 
 
 def paste_rendered(crop: np.ndarray, boxes: np.ndarray, cls: np.ndarray, rng: np.random.Generator,
@@ -227,8 +228,7 @@ def paste_rendered(crop: np.ndarray, boxes: np.ndarray, cls: np.ndarray, rng: np
         if rng.random() < d.paste_synth_off:
             state = LightState.OFF
         else:
-            states, p = zip(*_RENDERED_STATES)
-            state = style.shown(states[int(rng.choice(len(states), p=np.array(p) / sum(p)))])
+            state = style.shown(_RENDERED_STATES[int(rng.choice(len(_RENDERED_STATES), p=_RENDERED_P))])
         long_side = math.exp(rng.uniform(*np.log(d.paste_synth_heights)))
         long_side = min(long_side, 0.95 * (ch if style.vertical else cw))
         layers = render_head(style, state, long_side)

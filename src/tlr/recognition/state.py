@@ -162,8 +162,9 @@ class LightStateFilter:
                 (1 - c.smoothing) * self.red_yellow + c.smoothing * float(red_yellow)
         # the first observation (ever, or after the hold ran out) is the estimate: no uniform prior
         self.probs = probs.copy() if self.probs is None else (1 - c.smoothing) * self.probs + c.smoothing * probs
-        self._history.append((t, int(np.argmax(probs))))
-        self._green_run = self._green_run + 1 if int(np.argmax(probs)) == 2 else 0
+        obs = int(np.argmax(probs))
+        self._history.append((t, obs))
+        self._green_run = self._green_run + 1 if obs == 2 else 0
         # 1. flashing: a lamp alternating lit/dark is one state, not a flicker of states
         lit = self._flash(t)
         if lit is not None:
@@ -173,7 +174,6 @@ class LightStateFilter:
             return self.state, True, conf
         self.flashing = False
         # 2. leaving GREEN needs one clear frame: a stale permissive colour is the worst error
-        obs = int(np.argmax(probs))
         if self.state is LightState.GREEN and obs != 2 and probs[obs] >= c.leave_green_prob:
             self.state, self.probs = _CLASS_STATE[obs], probs.copy()
             self._pending, self._pending_frames = None, 0
