@@ -9,7 +9,12 @@ Variants: ``control`` (v1's own recipe: configs/detector_stage3.yaml's data sett
 (configs/detector_general.yaml), and ``all`` without each group in turn: ``no_sizes``
 (light_heights, background_scale), ``no_photometric`` (white balance, gamma, saturation, haze,
 vignette, JPEG), ``no_aspect``, ``no_paste``; and ``all`` with one addition: ``plus_rendered``
-(rendered heads of 12-240 px, dark ones too, pasted into 30 % of the crops: data.paste_synth).
+(rendered heads of 12-240 px, dark ones too, pasted into 30 % of the crops: data.paste_synth), and
+the same heads in 15 % of the crops, into any (``plus_rendered_15``) or only into those without a
+real light (``plus_rendered_empty``: data.paste_synth_empty); and ``plus_hard_negatives`` (crops centred
+on the shipped detector's own confident false positives in the training images: data.hard_negatives,
+mined first with ``tlr mine-negatives --labels <the three label files> --split train --out
+runs/negatives.json``).
 ``--tag`` keeps a second measurement of a variant apart (another machine: the rows of one table
 compare only within one tag). A variant whose results exist is skipped (re-run safe).
 Writes benchmarks/results/detector_recipe_ablation.{json,md}.
@@ -39,6 +44,13 @@ OFF = {
     "no_aspect": {"aspect_jitter": 0.0},
     "no_paste": {"paste_lights": 0.0},
     "plus_rendered": {"paste_synth": 0.3},   # rendered heads of every size and state pasted in (tlr.detector.data)
+    # the same heads in half as many crops (15 %): into any crop, or only into the crops without a real light
+    # (about 15 % of them), which leaves every real light's crop as it was
+    "plus_rendered_15": {"paste_synth": 0.15},
+    "plus_rendered_empty": {"paste_synth": 1.0, "paste_synth_empty": True},
+    # half of the crops not centred on a light centred on one of the shipped detector's confident false positives
+    # in that training image instead (tlr mine-negatives ... --out runs/negatives.json)
+    "plus_hard_negatives": {"hard_negatives": "runs/negatives.json", "hard_negative_crops": 0.5},
 }
 
 

@@ -36,10 +36,10 @@ def main():
     det = make_detector(cfg)
     rows, real = [], []
     for seed in (31, 32, 33):
-        for motion in (True, False):
-            row, out = per_light(seed, True, True, motion, detector=det)
+        for motion, resume in ((True, 1), (False, 1), (True, 2)):
+            row, out = per_light(seed, True, True, motion, detector=det, resume_hits=resume)
             real.append(row)
-            if not motion:
+            if not motion or resume != 1:
                 continue
             old = [(bool(f), LightState(int(s)).label) for r in out
                    for f, s, a in zip(r.lights.flashing, r.lights.state, r.lights.data["age"]) if a >= 75]
@@ -48,8 +48,9 @@ def main():
                          "states_when_flashing": dict(Counter(s for f, s in old if f)),
                          "states_when_not": dict(Counter(s for f, s in old if not f))})
             print(rows[-1])
-    blind = [per_light(seed, lost, hold, motion)[0] for seed in (31, 32, 33)
-             for lost, hold, motion in ((True, True, True), (True, True, False), (True, False, True), (False, False, True))]
+    blind = [per_light(seed, lost, hold, motion, resume_hits=resume)[0] for seed in (31, 32, 33)
+             for lost, hold, motion, resume in ((True, True, True, 1), (True, True, True, 2), (True, True, False, 1),
+                                                (True, False, True, 1), (False, False, True, 1))]
     lines = ["# Flashing lights with the real detector", "", f"Machine: {describe()}", "Command: `python benchmarks/flashing.py`",
              "", "Synthetic 1280x720 drives, every intersection flashing (0.6-1.6 s period); light-frames of lights "
              "tracked for >= 75 frames (2.5 s).", "", "| seed | light-frames | reported flashing | states when flashing | states otherwise |",
@@ -58,37 +59,45 @@ def main():
         lines.append(f"| {r['seed']} | {r['light_frames']} | {100 * r['flashing_share']:.0f} % | {r['states_when_flashing']} | {r['states_when_not']} |")
     lines += ["", "## The real detector, per flashing light", "",
               "The same per-light measures as below (ids on it, flashing after its first 2 s, reported in its dark "
-              "phases, GREEN), with the shipped detector, the camera's motion on and off.", "",
-              "| seed | camera motion | flashing lights | ids per light (mean, max) | reported flashing after 2 s "
-              "| reported in dark phases after 2 s | GREEN frames |", "|---|---|---|---|---|---|---|"]
+              "phases, GREEN), with the shipped detector, the camera's motion on and off, a lost target resumed at "
+              "once and after two detections.", "",
+              "| seed | resume | camera motion | flashing lights | ids per light (mean, max) | reported flashing after 2 s "
+              "| reported in lit phases after 2 s | reported in dark phases after 2 s | GREEN frames |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for r in real:
-        lines.append(f"| {r['seed']} | {'on' if r['motion'] else 'off'} | {r['lights']} | {r['ids_mean']:.2f}, {r['ids_max']} | "
-                     f"{100 * r['flashing_share']:.0f} % | {100 * r['dark_share']:.0f} % | {r['green_frames']} |")
+        lines.append(f"| {r['seed']} | {r['resume_hits']} | {'on' if r['motion'] else 'off'} | {r['lights']} | "
+                     f"{r['ids_mean']:.2f}, {r['ids_max']} | "
+                     f"{100 * r['flashing_share']:.0f} % | {100 * r['lit_share']:.0f} % | {100 * r['dark_share']:.0f} % | "
+                     f"{r['green_frames']} |")
     lines += ["", "## A detector blind in the dark phases, per flashing light", "",
               "Ground-truth lit boxes only (dark heads never detected); per ground-truth light seen on >= 75 frames: "
               "the pipeline's ids on it (the nearest reported light within one box height of it), the share of its "
               "matched frames after its first 2 s reported flashing, the share of its dark-phase frames after its "
-              "first 2 s on which it is reported at all; GREEN reported on it (never right: these lights flash "
-              "yellow or red).", "",
-              "| seed | lost memory | dark hold | camera motion | flashing lights | ids per light (mean, max) | "
-              "reported flashing after 2 s | reported in dark phases after 2 s | GREEN frames |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "first 2 s on which it is reported at all (and of its lit-phase frames); GREEN reported on it (never "
+              "right: these lights flash yellow or red). Resume: the detections in a row that resume a lost target "
+              "(`lost.resume_hits`; 2 is `buffer.confirm_hits`, a new light's).", "",
+              "| seed | lost memory | resume | dark hold | camera motion | flashing lights | ids per light (mean, max) | "
+              "reported flashing after 2 s | reported in lit phases after 2 s | reported in dark phases after 2 s | GREEN frames |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     onoff = lambda v: "on" if v else "off"
     for r in blind:
-        lines.append(f"| {r['seed']} | {onoff(r['lost'])} | {onoff(r['hold'])} | {onoff(r['motion'])} | {r['lights']} | "
-                     f"{r['ids_mean']:.2f}, {r['ids_max']} | {100 * r['flashing_share']:.0f} % | "
-                     f"{100 * r['dark_share']:.0f} % | {r['green_frames']} |")
+        lines.append(f"| {r['seed']} | {onoff(r['lost'])} | {r['resume_hits']} | {onoff(r['hold'])} | {onoff(r['motion'])} | "
+                     f"{r['lights']} | {r['ids_mean']:.2f}, {r['ids_max']} | {100 * r['flashing_share']:.0f} % | "
+                     f"{100 * r['lit_share']:.0f} % | {100 * r['dark_share']:.0f} % | {r['green_frames']} |")
     lines += ["", "All three seeds pooled, per setting (the goals: ids per flashing light mean <= 1.1, flashing on >= 90 % "
               "of its frames after its first 2 s, no GREEN):", "",
-              "| detector | lost memory | dark hold | camera motion | flashing lights | ids per light (mean) | "
-              "reported flashing after 2 s | GREEN frames |", "|---|---|---|---|---|---|---|---|"]
+              "| detector | lost memory | resume | dark hold | camera motion | flashing lights | ids per light (mean) | "
+              "reported flashing after 2 s | reported in lit phases after 2 s | GREEN frames |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for which, group in (("real", real), ("blind in dark phases", blind)):
-        for key in dict.fromkeys((r["lost"], r["hold"], r["motion"]) for r in group):
-            rs = [r for r in group if (r["lost"], r["hold"], r["motion"]) == key]
+        for key in dict.fromkeys((r["lost"], r["resume_hits"], r["hold"], r["motion"]) for r in group):
+            rs = [r for r in group if (r["lost"], r["resume_hits"], r["hold"], r["motion"]) == key]
             ids = [n for r in rs for n in r["ids"]]
             share = sum(r["flashing_reported"] for r in rs) / max(1, sum(r["flashing_frames"] for r in rs))
-            lines.append(f"| {which} | {onoff(key[0])} | {onoff(key[1])} | {onoff(key[2])} | {len(ids)} | "
-                         f"{sum(ids) / max(1, len(ids)):.2f} | {100 * share:.0f} % | {sum(r['green_frames'] for r in rs)} |")
+            lit = sum(r["lit_reported"] for r in rs) / max(1, sum(r["lit_frames"] for r in rs))
+            lines.append(f"| {which} | {onoff(key[0])} | {key[1]} | {onoff(key[2])} | {onoff(key[3])} | {len(ids)} | "
+                         f"{sum(ids) / max(1, len(ids)):.2f} | {100 * share:.0f} % | {100 * lit:.0f} % | "
+                         f"{sum(r['green_frames'] for r in rs)} |")
     (ROOT / "benchmarks" / "results" / "flashing.md").write_text("\n".join(lines) + "\n")
     (ROOT / "benchmarks" / "results" / "flashing.json").write_text(json.dumps({"real_detector": rows, "real_per_light": real,
                                                                               "blind_in_dark": blind}, indent=1))
@@ -137,10 +146,11 @@ def assign(sample, lights) -> dict[int, int]:
 
 
 def per_light(seed: int, lost: bool, hold: bool, motion: bool = True, detector=None,
-              base: PipelineConfig | None = None) -> tuple[dict, list]:
+              base: PipelineConfig | None = None, resume_hits: int | None = None) -> tuple[dict, list]:
     """Per ground-truth flashing light on drive ``seed``: the row of measures, and the pipeline's
     output. ``detector``: the real one (default: ``LitOnly``, blind in the dark phases); ``base``:
-    the config the switches apply to (default: the defaults)."""
+    the config the switches apply to (default: the defaults); ``resume_hits``: ``lost.resume_hits``
+    (default: the config's)."""
     import dataclasses
     import hashlib
 
@@ -159,7 +169,8 @@ def per_light(seed: int, lost: bool, hold: bool, motion: bool = True, detector=N
         for k, s in enumerate(samples):
             det.frames[hashlib.sha1(read_image(s.image)[::7, ::7].tobytes()).hexdigest()] = k
     cfg = PipelineConfig() if base is None else base
-    cfg = dataclasses.replace(cfg, lost=dataclasses.replace(cfg.lost, enabled=lost),
+    resume_hits = cfg.lost.resume_hits if resume_hits is None else resume_hits
+    cfg = dataclasses.replace(cfg, lost=dataclasses.replace(cfg.lost, enabled=lost, resume_hits=resume_hits),
                               dark_hold=dataclasses.replace(cfg.dark_hold, enabled=hold),
                               camera_motion=dataclasses.replace(cfg.camera_motion, enabled=motion))
     out = []
@@ -169,7 +180,7 @@ def per_light(seed: int, lost: bool, hold: bool, motion: bool = True, detector=N
         for tid in s.track_ids:
             frames_of.setdefault(int(tid), []).append(k)
     assigned = [assign(s, r.lights) for s, r in zip(samples, out)]
-    ids_per, flashing, dark, green = [], [], [], 0
+    ids_per, flashing, dark, lit, green = [], [], [], [], 0
     for tid, ks in frames_of.items():
         if len(ks) < 75 or not any(samples[k].flashing[list(samples[k].track_ids).index(tid)] for k in ks):
             continue
@@ -180,8 +191,8 @@ def per_light(seed: int, lost: bool, hold: bool, motion: bool = True, detector=N
             is_dark = LightState(int(s.states[mine][0])) is LightState.OFF
             j = assigned[k].get(tid, -1)
             found = j >= 0
-            if is_dark and first is not None and r.t - first > 2.0:
-                dark.append(found)
+            if first is not None and r.t - first > 2.0:
+                (dark if is_dark else lit).append(found)
             if not found:
                 continue
             ids.add(int(r.lights.track_id[j]))
@@ -191,7 +202,9 @@ def per_light(seed: int, lost: bool, hold: bool, motion: bool = True, detector=N
                 flashing.append(bool(r.lights.flashing[j]))
         if ids:
             ids_per.append(len(ids))
-    row = {"seed": seed, "lost": lost, "hold": hold, "motion": motion, "dark_share": float(np.mean(dark)) if dark else 0.0,
+    row = {"seed": seed, "lost": lost, "hold": hold, "motion": motion, "resume_hits": resume_hits,
+           "dark_share": float(np.mean(dark)) if dark else 0.0, "lit_share": float(np.mean(lit)) if lit else 0.0,
+           "lit_frames": len(lit), "lit_reported": int(sum(lit)),
            "lights": len(ids_per), "ids_mean": float(np.mean(ids_per)) if ids_per else 0.0,
            "ids_max": max(ids_per, default=0), "flashing_share": float(np.mean(flashing)) if flashing else 0.0,
            "green_frames": green, "ids": ids_per, "flashing_frames": len(flashing), "flashing_reported": int(sum(flashing))}

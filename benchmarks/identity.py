@@ -1,7 +1,8 @@
 """Identities on the labelled sequences: IDF1, ID switches and fragmentations (py-motmetrics,
 through ``tlr eval pipeline``'s scoring) of the every-frame pipeline with the shipped detector:
-the default, the previous release's settings (no camera motion, the dark hold's texture
-threshold 0.7, no minimum age), and the default without the lost memory.
+the default, earlier releases' settings (0.4.0: no camera motion, the dark hold's texture
+threshold 0.7, no minimum age; 0.5.0: a lost target resumed after two detections, not one), and
+the default without the lost memory.
 
     python benchmarks/identity.py
 
@@ -28,13 +29,16 @@ SHARED = ROOT.parent / "shared" / "data"
 
 
 def settings(base: PipelineConfig) -> dict[str, PipelineConfig]:
-    """The default; the previous release's (no camera motion, the dark hold's texture at 0.7 and
-    no minimum age; at 30 fps ``detect_hz`` changes nothing); the default without the lost memory."""
+    """The default; 0.4.0's (no camera motion, the dark hold's texture at 0.7 and no minimum age;
+    at 30 fps ``detect_hz`` changes nothing); 0.5.0's (a lost target resumed only after
+    ``buffer.confirm_hits`` detections); the default without the lost memory."""
     return {
         "default": base,
         "0.4.0 (no camera motion, hold texture 0.7, no hold age)": dataclasses.replace(
             base, camera_motion=dataclasses.replace(base.camera_motion, enabled=False),
             dark_hold=dataclasses.replace(base.dark_hold, min_similarity=0.7, min_age_s=0.0)),
+        "0.5.0 (a lost target resumed after 2 detections)": dataclasses.replace(
+            base, lost=dataclasses.replace(base.lost, resume_hits=2)),
         "no lost memory": dataclasses.replace(base, lost=dataclasses.replace(base.lost, enabled=False)),
     }
 
@@ -55,7 +59,7 @@ def main() -> None:
             rows.append({"sequence": name, "setting": setting, **(r["identity"] or {}),
                          "precision": r["precision"], "recall": r["recall"], "state_accuracy": r["state_accuracy"]})
             print(rows[-1], flush=True)
-    lines = ["# Identities: this release's settings against the previous one's and without the lost memory "
+    lines = ["# Identities: this release's settings against earlier ones' and without the lost memory "
              "(every-frame, shipped detector)", "",
              f"Machine: {describe()}", "Command: `python benchmarks/identity.py`", "",
              "IDF1, ID switches, fragmentations: py-motmetrics on the labelled frames (IoU >= 0.5); udacity_site's "

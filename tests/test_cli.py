@@ -113,3 +113,22 @@ def test_cli_reference_is_current():
     script = Path(__file__).resolve().parents[1] / "docs" / "make_cli_md.py"
     r = subprocess.run([sys.executable, str(script), "--check"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+def test_mine_negatives_writes_a_file_training_reads(tmp_path):
+    import pytest
+
+    from tlr.detector.runtime import DEFAULT_MODEL
+    if not DEFAULT_MODEL.exists():
+        pytest.skip("no shipped model")
+    from tlr.detector.negatives import read_negatives
+
+    r = run("synth", "--out", str(tmp_path / "s"), "--frames", "2", "--size", "320x180")
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / "neg.json"
+    r = run("mine-negatives", "--labels", str(tmp_path / "s" / "labels.csv"), "--score", "0.05", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "false positives" in r.stdout and isinstance(read_negatives(out), dict)
+    r = run("mine-negatives", "--labels", str(tmp_path / "missing.csv"), "--out", str(tmp_path / "n2.json"))
+    assert r.returncode == 2 and r.stderr.startswith("tlr: error:") and r.stderr.count("\n") == 1, r.stderr
+    assert not (tmp_path / "n2.json").exists()

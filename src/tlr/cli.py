@@ -423,6 +423,35 @@ def cmd_detect(args) -> int:
     return 0
 
 
+def _args_mine_negatives(q) -> None:
+    q.add_argument("--labels", nargs="+", required=True, help="label files (any readable format)")
+    q.add_argument("--split", help="only this split (e.g. train)")
+    q.add_argument("--score", type=_unit, default=0.3, help="keep false positives at this score or more (default 0.3)")
+    q.add_argument("--out", required=True, help="the JSON file to write (for the training config's data.hard_negatives)")
+    _runtime_args(q)
+
+
+def cmd_mine_negatives(args) -> int:
+    from tlr.datasets import filter_split, read_dataset
+    from tlr.detector.negatives import mine
+    from tlr.detector.runtime import DetectorRuntime
+    from tlr.io.files import write_text
+
+    samples = []
+    for path in args.labels:
+        samples += filter_split(read_dataset(path), args.split)
+    if not samples:
+        raise TlrError("no images in " + ", ".join(args.labels) + (f" with split {args.split!r}" if args.split else ""))
+    det = DetectorRuntime(args.model, backend=args.backend, threads=args.threads)
+    result = mine(lambda f: det(f, score_threshold=args.score), samples, min_score=args.score,
+                  progress=_Progress("mining"))
+    result.update({"model": str(det.path), "labels": list(args.labels), "split": args.split})
+    write_text(args.out, json.dumps(result, indent=1))
+    print(f"{result['negatives']} false positives at score >= {args.score} in {len(result['images'])} of "
+          f"{len(samples)} images; wrote {args.out}")
+    return 0
+
+
 def _args_eval_detection(q) -> None:
     q.add_argument("--labels", required=True, help="label file (any readable format); images resolve relative to it")
     q.add_argument("--more-labels", nargs="*", help="further label files scored together with --labels")
@@ -848,6 +877,8 @@ COMMANDS = [
     ("sub", "export", "checkpoint -> ONNX with metadata (needs the [train] extra)", _args_export, cmd_export),
     ("sub", "average", "mean of the weights of checkpoints fine-tuned from one start (needs the [train] extra)", _args_average, cmd_average),
     ("sub", "detect", "detect lights in an image or a folder of images", _args_detect, cmd_detect),
+    ("sub", "mine-negatives", "the detector's confident false positives on labelled images, for training "
+     "(data.hard_negatives)", _args_mine_negatives, cmd_mine_negatives),
     ("ev", "detection", "precision/recall/F1/AP of the detector on labelled images", _args_eval_detection, cmd_eval_detection),
     ("ev", "classifier", "accuracy of the state classifier on labelled boxes or a folder of crops", _args_eval_classifier, cmd_eval_classifier),
     ("ev", "tracking", "single-target tracking protocol (paper 3.3)", _args_eval_tracking, cmd_eval_tracking),

@@ -59,3 +59,80 @@ def test_training_items_carry_the_pasted_heads(tmp_path):
     without = CropDataset([s], DataConfig(crop_width=128, crop_height=128), ModelConfig(input_width=320, input_height=192),
                           length=8, seed=0)
     assert all(len(without[i][1]) == 0 for i in range(8))
+
+
+def test_rendered_heads_go_only_into_crops_without_a_real_light_when_asked(tmp_path):
+    img = np.full((200, 300, 3), 150, np.uint8)
+    cv2.imwrite(str(tmp_path / "bg.png"), img)
+    lit = Sample(tmp_path / "bg.png", 300, 200, boxes=np.array([[140, 80, 150, 110]], np.float32),
+                 states=np.array([int(LightState.RED)], np.int8))
+    kw = dict(crop_width=128, crop_height=128, paste_synth=1.0, flip=0.0, light_centred_crops=1.0)
+    model = ModelConfig(input_width=320, input_height=192)
+    anywhere = CropDataset([lit], DataConfig(**kw), model, length=8, seed=0)
+    empty_only = CropDataset([lit], DataConfig(**kw, paste_synth_empty=True), model, length=8, seed=0)
+    assert min(len(anywhere[i][1]) for i in range(8)) >= 2          # the real light and a rendered one
+    assert max(len(empty_only[i][1]) for i in range(8)) == 1        # the real light alone
+    bare = CropDataset([Sample(tmp_path / "bg.png", 300, 200)], DataConfig(**kw, paste_synth_empty=True), model,
+                       length=8, seed=0)
+    assert min(len(bare[i][1]) for i in range(8)) >= 1              # an empty crop still gets heads
+
+
+def test_hard_negative_crops_are_centred_on_the_mined_false_positives(tmp_path):
+    import json
+
+    from tlr.detector.negatives import FORMAT
+
+    img = np.full((400, 600, 3), 150, np.uint8)
+    img[300:330, 500:510] = 20            # the thing that fooled the detector
+    cv2.imwrite(str(tmp_path / "a.png"), img)
+    s = Sample(tmp_path / "a.png", 600, 400)
+    neg = tmp_path / "neg.json"
+    neg.write_text(json.dumps({"format": FORMAT, "images": {str((tmp_path / "a.png").resolve()): [[500, 300, 510, 330, 0.6]]}}))
+    kw = dict(crop_width=128, crop_height=128, flip=0.0, scale_jitter=(1.0, 1.0), brightness=0.0, contrast=0.0,
+              blur=0.0, noise=0.0, hard_negatives=str(neg))
+    model = ModelConfig(input_width=600, input_height=400)   # run-time scale 1
+    on = CropDataset([s], DataConfig(**kw, hard_negative_crops=1.0), model, length=16, seed=0)
+    off = CropDataset([s], DataConfig(**kw, hard_negative_crops=0.0), model, length=16, seed=0)
+    dark = lambda ds: [float((ds[i][0] < 0.2).float().mean()) > 0 for i in range(16)]
+    assert all(dark(on)) and sum(dark(off)) < 8
+    assert all(len(on[i][1]) == 0 for i in range(16))     # a negative is background: no box
+
+
+def test_a_wrong_hard_negatives_file_is_one_clear_error(tmp_path):
+    import pytest
+
+    from tlr.detector.negatives import read_negatives
+    from tlr.errors import TlrError
+
+    with pytest.raises(TlrError, match="not found"):
+        read_negatives(tmp_path / "missing.json")
+    (tmp_path / "x.json").write_text('{"images": {}}')
+    with pytest.raises(TlrError, match="not a hard negatives file"):
+        read_negatives(tmp_path / "x.json")
+
+
+def test_false_positives_spare_boxes_on_or_beside_a_labelled_light():
+    from tlr.detector.negatives import false_positives
+
+    truth = np.array([[100, 100, 110, 130]], np.float32)
+    boxes = np.array([[100, 100, 110, 130],      # the light
+                      [101, 102, 109, 112],      # its lit lamp only
+                      [111, 96, 117, 104],       # just beside its corner (no overlap)
+                      [300, 50, 310, 80]],       # elsewhere: a false positive
+                     np.float32)
+    assert false_positives(boxes, truth).tolist() == [False, False, False, True]
+    assert false_positives(boxes, np.zeros((0, 4))).all()
+
+
+def test_mining_keeps_only_the_detections_off_every_labelled_light(tmp_path):
+    from tlr.detector.negatives import mine
+    from tlr.types import Detections
+
+    cv2.imwrite(str(tmp_path / "a.png"), np.full((100, 200, 3), 90, np.uint8))
+    s = Sample(tmp_path / "a.png", 200, 100, boxes=np.array([[20, 20, 30, 50]], np.float32),
+               states=np.array([int(LightState.GREEN)], np.int8))
+    found = Detections(np.array([[20, 21, 30, 49], [150, 10, 158, 30], [100, 60, 104, 70]], np.float32),
+                       score=np.array([0.9, 0.7, 0.2], np.float32))
+    out = mine(lambda img: found, [s], min_score=0.3)
+    rows = out["images"][str((tmp_path / "a.png").resolve())]
+    assert out["negatives"] == 1 and rows[0][:4] == [150, 10, 158, 30]     # the light and the weak one are not kept

@@ -395,6 +395,24 @@ def test_a_light_hidden_for_a_second_returns_with_its_old_id():
     assert {int(t) for o in outs[70:] for t in o.track_id} != before
 
 
+def test_a_lost_light_resumes_on_its_first_detection_and_a_new_one_waits_for_two():
+    """A lost light seen again where it was resumes its id on that very detection
+    (``lost.resume_hits`` 1); a light elsewhere still needs ``buffer.confirm_hits`` detections."""
+    frames = [frame_with_light(150)] * 90
+    empty = Detections(np.zeros((0, 4), np.float32), data={"class_probs": np.zeros((0, 4), np.float32)})
+    hidden = range(30, 60)
+    for resume, first_seen in ((1, 60), (2, 63)):
+        rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False), lost=LostConfig(resume_hits=resume)))
+        outs = _run(rec, frames, lambda i: empty if i in hidden else det(150))
+        before = {int(t) for o in outs[10:25] for t in o.track_id}
+        back = next(i for i in range(45, 90) if len(outs[i]))
+        assert back == first_seen and {int(t) for t in outs[back].track_id} == before, (resume, back)
+    rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)))
+    outs = _run(rec, [frame_with_light(60)] * 30 + [frame_with_light(240)] * 30,
+                lambda i: det(60) if i < 30 else det(240))
+    assert next(i for i in range(30, 60) if any(o > 150 for o in outs[i].xyxy[:, 0])) == 33
+
+
 def test_a_light_elsewhere_does_not_take_a_lost_lights_id():
     rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)))
     frames = [frame_with_light(60)] * 30 + [frame_with_light(240)] * 40

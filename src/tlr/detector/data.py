@@ -32,6 +32,16 @@ class CropDataset(torch.utils.data.Dataset):
         self.samples, self.data, self.model = samples, data, model
         self.length, self.seed, self.epoch = length, seed, 0
         self._cache: dict[int, np.ndarray] = {}
+        self.negatives: dict[str, np.ndarray] = {}   # sample image -> its hard negatives (K, 4), label pixels
+        if data.hard_negatives and data.hard_negative_crops:
+            from pathlib import Path
+
+            from tlr.detector.negatives import read_negatives
+            mined = read_negatives(data.hard_negatives)
+            for smp in samples:
+                neg = mined.get(str(Path(smp.image).resolve()))
+                if neg is not None and len(neg):
+                    self.negatives[str(smp.image)] = neg
 
     def __len__(self) -> int:
         return self.length
@@ -57,7 +67,8 @@ class CropDataset(torch.utils.data.Dataset):
         crop, boxes, cls = self._geometry(s, img, rng)
         if self.data.paste_lights and rng.random() < self.data.paste_lights:
             boxes, cls = self._paste(crop, boxes, cls, rng)
-        if self.data.paste_synth and rng.random() < self.data.paste_synth:
+        if (self.data.paste_synth and rng.random() < self.data.paste_synth
+                and not (self.data.paste_synth_empty and len(cls))):
             boxes, cls = paste_rendered(crop, boxes, cls, rng, self.data)
         f, boxes = self._photometric(crop, boxes, rng)
         rgb = np.clip(f, 0, 255)[..., ::-1] * (1 / 255.0)
@@ -74,7 +85,12 @@ class CropDataset(torch.utils.data.Dataset):
         centred = len(s.boxes) and rng.random() < d.light_centred_crops
         if centred:
             b = s.boxes[int(rng.integers(len(s.boxes)))]
-        if centred and d.light_heights:
+        negative = self.negatives.get(str(s.image)) if not centred and self.negatives else None
+        if negative is not None and rng.random() < d.hard_negative_crops:
+            # centred on what fooled the detector, at about the scale it did (the run-time one, jittered)
+            b, centred = negative[int(rng.integers(len(negative)))], True
+            scale = base * log_uniform(*d.scale_jitter)
+        elif centred and d.light_heights:
             # the light's height in network pixels, log-uniform over the sizes met at run time;
             # never magnified past max_upscale network pixels per image pixel (it would only blur)
             h = max(float(b[3] - b[1]), 1.0) * img.shape[1] / s.width

@@ -110,10 +110,16 @@ class LostConfig:
     min_similarity: float = 0.6       # texture (LBP histograms, Bhattacharyya, 0..1) at least this alike ...
     texture_min_px: float = 12.0      # ... for lights at least this tall (a smaller one's LBP is noise: a 6 px
                                       # light resumed at 0.58 in the flashing test; place and size decide)
+    resume_hits: int = 1              # detections in a row that resume a lost target where it was or was heading
+                                      # (1: at once, as ByteTrack re-activates a lost track; it was a confirmed light),
+                                      # when it is the only lost target there and no live one is near (side by side,
+                                      # one detection does not say which head it is); otherwise, and for new lights,
+                                      # buffer.confirm_hits. One whose texture then fails the match starts afresh,
+                                      # provisional (the next miss ends it)
 
     def validate(self) -> None:
         require(self, max_age_s=">=0", max_targets=">=0", match_distance=">0", max_size_ratio=">=1",
-                min_similarity="0..1", texture_min_px=">=0")
+                min_similarity="0..1", texture_min_px=">=0", resume_hits=">=1")
 
 
 @dataclass(frozen=True)

@@ -128,6 +128,7 @@ class Recognizer:
         self._after_jump = False                # the next detection starts its boxes unconfirmed
         self.lost: OrderedDict[int, LostTarget] = OrderedDict()   # ended by the buffer, may resume
         self.resumed = 0                        # targets resumed from the lost memory so far
+        self.resumed_ids: set[int] = set()      # ... in the detection round being applied
         self._t = 0.0                           # the current frame's time, seconds
         self._held_colour = dataclasses.replace(config.colour, hue_weight=1.0, detector_weight=0.0)
 
@@ -204,7 +205,11 @@ class Recognizer:
         now = self.history.get(index, {})
         late = det_frame is not None and det_index < index and det_frame.shape == frame.shape
         seen = det_frame if late else frame
-        decision = self.buffer.step(dets.xyxy, dets.score, then, det_index)
+        vouch = None
+        if self.cfg.lost.enabled and self.lost:   # a lost light seen again resumes after lost.resume_hits
+            vouch = lambda box, hits: hits >= self.cfg.lost.resume_hits and self._resumes_alone(box, then, index)  # noqa: E731
+        decision = self.buffer.step(dets.xyxy, dets.score, then, det_index, vouch=vouch)
+        vouched = set(decision.vouched)
         probs = dets.data.get("class_probs")
         for tid, di in decision.corrections:
             if det_index == index:
@@ -242,8 +247,12 @@ class Recognizer:
             if not _usable(at):
                 continue
             tid = self._start(seen, box, at, v, None if probs is None else probs[di], index)
+            if di in vouched and tid not in self.resumed_ids:   # vouched for, but its texture is another's
+                self.targets[tid].confirmed = False
+                self.buffer.provisional(tid)
             if det_index == index:
                 self._fresh.add(tid)
+        self.resumed_ids.clear()
         self.current = self.tracker.boxes()
         self._remember(index)
 
@@ -378,6 +387,7 @@ class Recognizer:
             self.targets[tid] = Target(filter=lost.filter, first_frame=lost.first_frame, corrected=index,
                                        hits=lost.hits + 1, first_t=lost.first_t)
             self.resumed += 1
+            self.resumed_ids.add(tid)
         else:
             self.targets[tid] = Target(filter=LightStateFilter(self.cfg.state), first_frame=index, corrected=index,
                                        first_t=self._t)
@@ -511,9 +521,35 @@ class Recognizer:
         lc = self.cfg.lost
         if not lc.enabled or not self.lost:
             return None
-        c = xyxy_to_cxcywh(np.asarray(box, np.float32)[None])[0]
         texture = self.tracker.template(tid).lbp
-        best, best_d = None, np.inf
+        for old, d, h in self._lost_near(box, index):   # the nearest first
+            lost = self.lost[old]
+            if texture is not None and lost.texture is not None and h >= lc.texture_min_px:
+                sim = float(np.sqrt(texture * lost.texture).sum() / np.sqrt(texture.sum() * lost.texture.sum() + 1e-12))
+                if sim < lc.min_similarity:
+                    continue
+            return old
+        return None
+
+    def _resumes_alone(self, box: np.ndarray, live: dict[int, np.ndarray], index: int) -> bool:
+        """Whether a candidate at ``box`` may resume a lost target before ``buffer.confirm_hits``:
+        exactly one lost target could be it, and no live target (``live``: id -> box) lies within
+        ``lost.match_distance`` heights (heads side by side: one detection does not say which)."""
+        if len(self._lost_near(box, index)) != 1:
+            return False
+        c = xyxy_to_cxcywh(np.asarray(box, np.float32)[None])[0]
+        for other in live.values():
+            p = xyxy_to_cxcywh(np.asarray(other, np.float32)[None])[0]
+            if float(np.linalg.norm(c[:2] - p[:2])) <= self.cfg.lost.match_distance * max(float(c[3]), float(p[3]), 2.0):
+                return False
+        return True
+
+    def _lost_near(self, box: np.ndarray, index: int) -> list[tuple[int, float, float]]:
+        """The lost targets ``box`` could be by place and size, the nearest first: (id, distance
+        in heights, the smaller height)."""
+        lc = self.cfg.lost
+        c = xyxy_to_cxcywh(np.asarray(box, np.float32)[None])[0]
+        near = []
         for old, lost in self.lost.items():
             p = xyxy_to_cxcywh(lost.box[None])[0]
             h = max(float(c[3]), float(p[3]), 2.0)
@@ -524,14 +560,9 @@ class Recognizer:
             # the camera's motion, both carried by it, the heading its own motion alone
             ahead = p[:2] + lost.velocity * (index - lost.index)
             d = min(float(np.linalg.norm(c[:2] - ahead)), float(np.linalg.norm(c[:2] - p[:2]))) / h
-            if d > lc.match_distance or d >= best_d:
-                continue
-            if texture is not None and lost.texture is not None and min(c[3], p[3]) >= lc.texture_min_px:
-                sim = float(np.sqrt(texture * lost.texture).sum() / np.sqrt(texture.sum() * lost.texture.sum() + 1e-12))
-                if sim < lc.min_similarity:
-                    continue
-            best, best_d = old, d
-        return best
+            if d <= lc.match_distance:
+                near.append((old, d, float(min(c[3], p[3]))))
+        return sorted(near, key=lambda x: x[1])
 
     @staticmethod
     def _clip(box: np.ndarray, frame: np.ndarray) -> np.ndarray:

@@ -38,6 +38,8 @@ class BufferDecision:
     new: list[int] = field(default_factory=list)                      # detections that enter tracking now
     new_from: list[tuple[np.ndarray, int]] = field(default_factory=list)  # per new: (previous box, its frame)
     gone: list[int] = field(default_factory=list)                     # track ids that leave tracking
+    vouched: list[int] = field(default_factory=list)                  # of ``new``: entered before confirm_hits,
+                                                                      # on the caller's word (``vouch``)
 
 
 def _match(a: np.ndarray, b: np.ndarray, max_dist_h: float) -> list[tuple[int, int]]:
@@ -83,10 +85,12 @@ class InterFrameBuffer:
         self._misses[track_id] = self.cfg.max_misses - 1
 
     def step(self, detections: np.ndarray, scores: np.ndarray, tracks: dict[int, np.ndarray],
-             frame_index: int = 0) -> BufferDecision:
+             frame_index: int = 0, vouch=None) -> BufferDecision:
         """One detection round: ``detections`` (N, 4) computed on frame ``frame_index``,
         ``tracks`` the targets' boxes on that same frame (id -> (4,)). A new target comes with
-        the candidate box that it confirmed and that box's frame (its motion so far)."""
+        the candidate box that it confirmed and that box's frame (its motion so far).
+        ``vouch(box, hits) -> bool``, when given, lets a candidate with fewer than
+        ``confirm_hits`` hits enter now (a lost target seen again where it was heading)."""
         c = self.cfg
         keep = np.nonzero(np.asarray(scores) >= c.min_score)[0]
         dets = np.asarray(detections, np.float32).reshape(-1, 4)[keep]
@@ -121,7 +125,15 @@ class InterFrameBuffer:
             hits[ri] = self._hits[ci] + 1
             prev[ri] = (self._candidates[ci].copy(), int(self._frames[ci]))
         enter = hits >= c.confirm_hits
+        early = set()
+        if vouch is not None:
+            for i in np.nonzero(~enter)[0]:
+                if vouch(rest_boxes[i], int(hits[i])):
+                    enter[i] = True
+                    early.add(int(i))
         for i in np.nonzero(enter)[0]:
+            if int(i) in early:
+                out.vouched.append(int(keep[rest[i]]))
             out.new.append(int(keep[rest[i]]))
             out.new_from.append(prev.get(int(i), (rest_boxes[i].copy(), frame_index)))
         self._candidates = rest_boxes[~enter]
