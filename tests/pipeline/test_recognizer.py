@@ -466,6 +466,31 @@ def test_two_heads_side_by_side_keep_their_ids_through_a_shared_dark_phase():
     assert set(before) == {"left", "right"} and before == after and rec.resumed == 2
 
 
+def test_beside_a_live_head_a_lost_one_waits_for_two_detections_to_resume():
+    """The right head of two is hidden for 1 s while the left one stays seen: one detection beside
+    a live head does not say which head it is, so the right one resumes its own id only after
+    ``buffer.confirm_hits`` detections; the left one keeps its id throughout."""
+    def two(xa, xb):
+        f = np.full((240, 320, 3), 110, np.uint8)
+        for x in (xa, xb):
+            f[100:130, x:x + 12] = (25, 25, 25)
+            f[102:111, x + 2:x + 10] = (40, 40, 250)
+        return f
+
+    def dets(xs):
+        boxes = np.array([[x - 1, 99, x + 13, 131] for x in xs], np.float32)
+        return Detections(boxes, score=np.full(len(xs), 0.9), data={"class_probs": np.tile(
+            np.array([[0.9, 0.05, 0.03, 0.02]], np.float32), (len(xs), 1))})
+
+    rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)))
+    frames = [two(120, 195)] * 90
+    outs = _run(rec, frames, lambda i: dets([120]) if 30 <= i < 60 else dets([120, 195]))
+    right = lambda o: [int(t) for b, t in zip(o.xyxy, o.track_id) if b[0] > 160]
+    left = {int(t) for o in outs[5:] for b, t in zip(o.xyxy, o.track_id) if b[0] < 160}
+    back = next(i for i in range(45, 90) if right(outs[i]))
+    assert back == 63 and right(outs[80]) == right(outs[20]) and len(left) == 1
+
+
 def dark_head(x: int) -> np.ndarray:
     """The head of ``frame_with_light`` with its lamp dark."""
     f = np.full((240, 320, 3), 110, np.uint8)
