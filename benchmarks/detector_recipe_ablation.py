@@ -65,21 +65,22 @@ def main() -> None:
     ap.add_argument("--init", default="runs/detector_v1.onnx")
     ap.add_argument("--out", default="runs/ablation")
     ap.add_argument("--tag", default="", help="a name for this set of measurements (e.g. the machine)")
+    ap.add_argument("--seed", type=int, default=5, help="training seed (5: the table's first rows)")
     args = ap.parse_args()
     base = yaml.safe_load((ROOT / "configs" / "detector_general.yaml").read_text())
     results_path = ROOT / "benchmarks" / "results" / "detector_recipe_ablation.json"
     results = json.loads(results_path.read_text()) if results_path.exists() else {}
     py = sys.executable
     for name in args.variants:
-        key = f"{name}@{args.steps}" + (f"/{args.tag}" if args.tag else "")
+        key = f"{name}@{args.steps}" + (f"/{args.tag}" if args.tag else "") + (f"/seed{args.seed}" if args.seed != 5 else "")
         if key in results:
             print(f"{key}: done before, skipped")
             continue
-        folder = ROOT / args.out / (f"{name}_{args.tag}" if args.tag else name)
+        folder = ROOT / args.out / ((f"{name}_{args.tag}" if args.tag else name) + (f"_seed{args.seed}" if args.seed != 5 else ""))
         folder.mkdir(parents=True, exist_ok=True)
         cfg = json.loads(json.dumps(base))
         cfg["data"].update(OFF[name])
-        cfg["train"].update({"epochs": 1, "steps_per_epoch": args.steps, "out": str(folder), "init_from": args.init,
+        cfg["train"].update({"seed": args.seed, "epochs": 1, "steps_per_epoch": args.steps, "out": str(folder), "init_from": args.init,
                              "val_labels": [], "warmup_steps": 50})
         # the synthetic stills are shared: generated once, by the first variant
         (folder / "config.yaml").write_text(yaml.safe_dump(cfg, sort_keys=False))
@@ -98,11 +99,11 @@ def main() -> None:
                 (folder / sub).symlink_to(shared / sub, target_is_directory=True)
         run([py, "-m", "tlr.cli", "export", str(folder / "last.pt"), "--out", str(folder / "model.onnx"),
              "--score-threshold", "0.5"], log)
-        tag = f"ablation_{name}_{args.steps}" + (f"_{args.tag}" if args.tag else "")
+        tag = f"ablation_{name}_{args.steps}" + (f"_{args.tag}" if args.tag else "") + (f"_seed{args.seed}" if args.seed != 5 else "")
         run([py, str(ROOT / "benchmarks" / "cross_domain.py"), "--model", str(folder / "model.onnx"), "--name", tag], log)
         cd = json.loads((ROOT / "benchmarks" / "results" / f"cross_domain_{tag}.json").read_text())
         sets = {r["set"]: r for r in cd["sets"]}
-        results[key] = {"variant": name, "tag": args.tag, "machine": cd["machine"], "steps": args.steps, "train_min": round(train_min, 1),
+        results[key] = {"variant": name, "tag": args.tag, "seed": args.seed, "machine": cd["machine"], "steps": args.steps, "train_min": round(train_min, 1),
                         "data": cfg["data"], "summary": cd["summary"],
                         "sets": {k: {m: v[m] for m in ("precision", "recall", "f1", "ap50", "recall_by_height",
                                                        "best_threshold")} for k, v in sets.items()}}
@@ -115,14 +116,15 @@ def main() -> None:
 def write_table(results: dict, path: Path) -> None:
     lines = ["# The generalising recipe, one change at a time (equal budget)", "",
              "Each row fine-tunes the detector shipped before this recipe (v1: `git show 72d78af:src/tlr/models/detector.onnx`) "
-             "for the same steps, seed 5, lr 1e-3 cosine, batch 16, 256x256 crops; scored at score >= 0.50, IoU >= 0.5.",
-             "Command: `python benchmarks/detector_recipe_ablation.py --steps N`", "",
+             "for the same steps, lr 1e-3 cosine, batch 16, 256x256 crops, seed 5 unless the seed column says; scored at "
+             "score >= 0.50, IoU >= 0.5.",
+             "Command: `python benchmarks/detector_recipe_ablation.py --steps N [--variants ...] [--tag T] [--seed S]`", "",
              "Tag: rows measured together (one machine); compare rows within a tag.", "",
-             "| variant | tag | steps | train min | in-domain val F1 | udacity_site F1 | indonesia P | R | F1 | AP50 | R > 32 px | best F1 (thr) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| variant | tag | seed | steps | train min | in-domain val F1 | udacity_site F1 | indonesia P | R | F1 | AP50 | R > 32 px | best F1 (thr) |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for key, r in results.items():
         s, ind = r["sets"], r["sets"]["indonesia"]
-        lines.append(f"| {r['variant']} | {r.get('tag') or 'amx'} | {r['steps']} | {r['train_min']} | {r['summary']['in_domain_val_f1']:.3f} | "
+        lines.append(f"| {r['variant']} | {r.get('tag') or 'amx'} | {r.get('seed', 5)} | {r['steps']} | {r['train_min']} | {r['summary']['in_domain_val_f1']:.3f} | "
                      f"{s['udacity_site']['f1']:.3f} | {ind['precision']:.3f} | {ind['recall']:.3f} | **{ind['f1']:.3f}** | "
                      f"{ind['ap50']:.3f} | {ind['recall_by_height']['>32']:.3f} | {ind['best_threshold']['f1']:.3f} "
                      f"({ind['best_threshold']['threshold']:.2f}) |")
