@@ -11,10 +11,10 @@ Variants: ``control`` (v1's own recipe: configs/detector_stage3.yaml's data sett
 vignette, JPEG), ``no_aspect``, ``no_paste``; and ``all`` with one addition: ``plus_rendered``
 (rendered heads of 12-240 px, dark ones too, pasted into 30 % of the crops: data.paste_synth), and
 the same heads in 15 % of the crops, into any (``plus_rendered_15``) or only into those without a
-real light (``plus_rendered_empty``: data.paste_synth_empty); and ``plus_hard_negatives`` (crops centred
-on the shipped detector's own confident false positives in the training images: data.hard_negatives,
-mined first with ``tlr mine-negatives --labels <the three label files> --split train --out
-runs/negatives.json``).
+real light (``plus_rendered_empty``: data.paste_synth_empty); and ``plus_mined_dontcare`` (the
+shipped detector's confident detections that match no label in the training images, most of them
+real lights the labels left out, as don't-care boxes: data.mined, mined first with ``tlr mine
+--labels <the three label files> --split train --out runs/mined.json``).
 ``--tag`` keeps a second measurement of a variant apart (another machine: the rows of one table
 compare only within one tag). A variant whose results exist is skipped (re-run safe).
 Writes benchmarks/results/detector_recipe_ablation.{json,md}.
@@ -48,9 +48,9 @@ OFF = {
     # (about 15 % of them), which leaves every real light's crop as it was
     "plus_rendered_15": {"paste_synth": 0.15},
     "plus_rendered_empty": {"paste_synth": 1.0, "paste_synth_empty": True},
-    # half of the crops not centred on a light centred on one of the shipped detector's confident false positives
-    # in that training image instead (tlr mine-negatives ... --out runs/negatives.json)
-    "plus_hard_negatives": {"hard_negatives": "runs/negatives.json", "hard_negative_crops": 0.5},
+    # the shipped detector's confident detections that match no label in the training images (tlr mine ... --out
+    # runs/mined.json; most of them on DTLD are real lights left unlabelled): as don't-care boxes
+    "plus_mined_dontcare": {"mined": "runs/mined.json", "mined_dontcare": True},
 }
 
 

@@ -115,20 +115,20 @@ def test_cli_reference_is_current():
     assert r.returncode == 0, r.stderr
 
 
-def test_mine_negatives_writes_a_file_training_reads(tmp_path):
+def test_mine_writes_a_file_training_reads(tmp_path):
     import pytest
 
     from tlr.detector.runtime import DEFAULT_MODEL
     if not DEFAULT_MODEL.exists():
         pytest.skip("no shipped model")
-    from tlr.detector.negatives import read_negatives
+    from tlr.detector.negatives import read_mined
 
     r = run("synth", "--out", str(tmp_path / "s"), "--frames", "2", "--size", "320x180")
     assert r.returncode == 0, r.stderr
     out = tmp_path / "neg.json"
-    r = run("mine-negatives", "--labels", str(tmp_path / "s" / "labels.csv"), "--score", "0.05", "--out", str(out))
+    r = run("mine", "--labels", str(tmp_path / "s" / "labels.csv"), "--score", "0.05", "--out", str(out))
     assert r.returncode == 0, r.stderr
-    assert "false positives" in r.stdout and isinstance(read_negatives(out), dict)
-    r = run("mine-negatives", "--labels", str(tmp_path / "missing.csv"), "--out", str(tmp_path / "n2.json"))
+    assert "unmatched detections" in r.stdout and isinstance(read_mined(out), dict)
+    r = run("mine", "--labels", str(tmp_path / "missing.csv"), "--out", str(tmp_path / "n2.json"))
     assert r.returncode == 2 and r.stderr.startswith("tlr: error:") and r.stderr.count("\n") == 1, r.stderr
     assert not (tmp_path / "n2.json").exists()

@@ -423,15 +423,15 @@ def cmd_detect(args) -> int:
     return 0
 
 
-def _args_mine_negatives(q) -> None:
+def _args_mine(q) -> None:
     q.add_argument("--labels", nargs="+", required=True, help="label files (any readable format)")
     q.add_argument("--split", help="only this split (e.g. train)")
-    q.add_argument("--score", type=_unit, default=0.3, help="keep false positives at this score or more (default 0.3)")
-    q.add_argument("--out", required=True, help="the JSON file to write (for the training config's data.hard_negatives)")
+    q.add_argument("--score", type=_unit, default=0.3, help="keep unmatched detections at this score or more (default 0.3)")
+    q.add_argument("--out", required=True, help="the JSON file to write (for the training config's data.mined)")
     _runtime_args(q)
 
 
-def cmd_mine_negatives(args) -> int:
+def cmd_mine(args) -> int:
     from tlr.datasets import filter_split, read_dataset
     from tlr.detector.negatives import mine
     from tlr.detector.runtime import DetectorRuntime
@@ -447,7 +447,7 @@ def cmd_mine_negatives(args) -> int:
                   progress=_Progress("mining"))
     result.update({"model": str(det.path), "labels": list(args.labels), "split": args.split})
     write_text(args.out, json.dumps(result, indent=1))
-    print(f"{result['negatives']} false positives at score >= {args.score} in {len(result['images'])} of "
+    print(f"{result['unmatched']} unmatched detections at score >= {args.score} in {len(result['images'])} of "
           f"{len(samples)} images; wrote {args.out}")
     return 0
 
@@ -877,8 +877,8 @@ COMMANDS = [
     ("sub", "export", "checkpoint -> ONNX with metadata (needs the [train] extra)", _args_export, cmd_export),
     ("sub", "average", "mean of the weights of checkpoints fine-tuned from one start (needs the [train] extra)", _args_average, cmd_average),
     ("sub", "detect", "detect lights in an image or a folder of images", _args_detect, cmd_detect),
-    ("sub", "mine-negatives", "the detector's confident false positives on labelled images, for training "
-     "(data.hard_negatives)", _args_mine_negatives, cmd_mine_negatives),
+    ("sub", "mine", "the detector's confident detections that match no label, for training (data.mined: hard "
+     "negatives, or unlabelled lights as don't-care)", _args_mine, cmd_mine),
     ("ev", "detection", "precision/recall/F1/AP of the detector on labelled images", _args_eval_detection, cmd_eval_detection),
     ("ev", "classifier", "accuracy of the state classifier on labelled boxes or a folder of crops", _args_eval_classifier, cmd_eval_classifier),
     ("ev", "tracking", "single-target tracking protocol (paper 3.3)", _args_eval_tracking, cmd_eval_tracking),

@@ -89,7 +89,7 @@ def test_hard_negative_crops_are_centred_on_the_mined_false_positives(tmp_path):
     neg = tmp_path / "neg.json"
     neg.write_text(json.dumps({"format": FORMAT, "images": {str((tmp_path / "a.png").resolve()): [[500, 300, 510, 330, 0.6]]}}))
     kw = dict(crop_width=128, crop_height=128, flip=0.0, scale_jitter=(1.0, 1.0), brightness=0.0, contrast=0.0,
-              blur=0.0, noise=0.0, hard_negatives=str(neg))
+              blur=0.0, noise=0.0, mined=str(neg))
     model = ModelConfig(input_width=600, input_height=400)   # run-time scale 1
     on = CropDataset([s], DataConfig(**kw, hard_negative_crops=1.0), model, length=16, seed=0)
     off = CropDataset([s], DataConfig(**kw, hard_negative_crops=0.0), model, length=16, seed=0)
@@ -98,17 +98,17 @@ def test_hard_negative_crops_are_centred_on_the_mined_false_positives(tmp_path):
     assert all(len(on[i][1]) == 0 for i in range(16))     # a negative is background: no box
 
 
-def test_a_wrong_hard_negatives_file_is_one_clear_error(tmp_path):
+def test_a_wrong_mined_file_is_one_clear_error(tmp_path):
     import pytest
 
-    from tlr.detector.negatives import read_negatives
+    from tlr.detector.negatives import read_mined
     from tlr.errors import TlrError
 
     with pytest.raises(TlrError, match="not found"):
-        read_negatives(tmp_path / "missing.json")
+        read_mined(tmp_path / "missing.json")
     (tmp_path / "x.json").write_text('{"images": {}}')
-    with pytest.raises(TlrError, match="not a hard negatives file"):
-        read_negatives(tmp_path / "x.json")
+    with pytest.raises(TlrError, match="not a mined detections file"):
+        read_mined(tmp_path / "x.json")
 
 
 def test_false_positives_spare_boxes_on_or_beside_a_labelled_light():
@@ -135,4 +135,23 @@ def test_mining_keeps_only_the_detections_off_every_labelled_light(tmp_path):
                        score=np.array([0.9, 0.7, 0.2], np.float32))
     out = mine(lambda img: found, [s], min_score=0.3)
     rows = out["images"][str((tmp_path / "a.png").resolve())]
-    assert out["negatives"] == 1 and rows[0][:4] == [150, 10, 158, 30]     # the light and the weak one are not kept
+    assert out["unmatched"] == 1 and rows[0][:4] == [150, 10, 158, 30]     # the light and the weak one are not kept
+
+
+def test_mined_boxes_become_dont_care_when_asked(tmp_path):
+    import json
+
+    from tlr.detector.negatives import FORMAT
+
+    cv2.imwrite(str(tmp_path / "a.png"), np.full((200, 300, 3), 150, np.uint8))
+    s = Sample(tmp_path / "a.png", 300, 200, boxes=np.array([[100, 80, 110, 110]], np.float32),
+               states=np.array([int(LightState.RED)], np.int8))
+    mined = tmp_path / "m.json"
+    mined.write_text(json.dumps({"format": FORMAT, "images": {str((tmp_path / "a.png").resolve()): [[130, 80, 140, 110, 0.6]]}}))
+    kw = dict(crop_width=128, crop_height=128, flip=0.0, scale_jitter=(1.0, 1.0), light_centred_crops=1.0, mined=str(mined))
+    model = ModelConfig(input_width=300, input_height=200)
+    on = CropDataset([s], DataConfig(**kw, mined_dontcare=True), model, length=8, seed=0)
+    off = CropDataset([s], DataConfig(**kw), model, length=8, seed=0)
+    classes = lambda ds: [sorted(ds[i][1][:, 0].tolist()) for i in range(8)]
+    assert sum(c == [-1.0, 0.0] for c in classes(on)) >= 5   # the light, and (in the crop) the mined box as don't-care
+    assert all(c == [0.0] for c in classes(off))

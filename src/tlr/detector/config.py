@@ -87,10 +87,13 @@ class DataConfig:
                                        # dark ones too, on a pole or not, shaded and blurred like the crop)
     paste_synth_heights: tuple[float, float] = (12.0, 240.0)  # their box's long side, network pixels, log-uniform
     paste_synth_off: float = 0.15      # share of them drawn dark (every lamp off)
-    hard_negatives: str | None = None  # `tlr mine-negatives` file: the detector's confident false positives on
-                                       # these training images (wires, branches, lamps, signs that fooled it) ...
-    hard_negative_crops: float = 0.0   # ... and the share of crops not centred on a light that are centred on
-                                       # one of their image's negatives instead (at the run-time scale, jittered)
+    mined: str | None = None           # `tlr mine` file: a detector's confident detections on these training images
+                                       # that match no label: wires, signs, car edges that fooled it, and (measured:
+                                       # most of them on DTLD) real lights the labels left out. Used as ...
+    hard_negative_crops: float = 0.0   # ... hard negatives: this share of the crops not centred on a light is
+                                       # centred on one of them instead (at the run-time scale, jittered) ...
+    mined_dontcare: bool = False       # ... or as don't-care boxes (neither a light nor background in the loss), so
+                                       # that an unlabelled light does not teach the network to miss lights like it
     paste_synth_empty: bool = False    # paste them only into crops that show no real light (so that no real
                                        # light's crop is changed: the real sources keep all their own samples)
 

@@ -32,15 +32,20 @@ class CropDataset(torch.utils.data.Dataset):
         self.samples, self.data, self.model = samples, data, model
         self.length, self.seed, self.epoch = length, seed, 0
         self._cache: dict[int, np.ndarray] = {}
-        self.negatives: dict[str, np.ndarray] = {}   # sample image -> its hard negatives (K, 4), label pixels
-        if data.hard_negatives and data.hard_negative_crops:
+        self.negatives: dict[str, np.ndarray] = {}   # sample image -> its mined boxes (K, 4), label pixels
+        if data.mined and (data.hard_negative_crops or data.mined_dontcare):
+            import dataclasses
             from pathlib import Path
 
-            from tlr.detector.negatives import read_negatives
-            mined = read_negatives(data.hard_negatives)
-            for smp in samples:
+            from tlr.detector.negatives import read_mined
+            mined = read_mined(data.mined)
+            for k, smp in enumerate(samples):
                 neg = mined.get(str(Path(smp.image).resolve()))
-                if neg is not None and len(neg):
+                if neg is None or not len(neg):
+                    continue
+                if data.mined_dontcare:   # unlabelled lights among them: ignored by the loss, not background
+                    samples[k] = dataclasses.replace(smp, dontcare=np.concatenate([smp.dontcare, neg]).astype(np.float32))
+                else:
                     self.negatives[str(smp.image)] = neg
 
     def __len__(self) -> int:
