@@ -29,7 +29,7 @@ class CropDataset(torch.utils.data.Dataset):
     def __init__(self, samples: list[Sample], data: DataConfig, model: ModelConfig, length: int, seed: int):
         if not samples:
             raise ValueError("no training samples")
-        self.samples, self.data, self.model = samples, data, model
+        self.samples, self.data, self.model = list(samples), data, model
         self.length, self.seed, self.epoch = length, seed, 0
         self._cache: dict[int, np.ndarray] = {}
         self.negatives: dict[str, np.ndarray] = {}   # sample image -> its mined boxes (K, 4), label pixels
@@ -39,12 +39,12 @@ class CropDataset(torch.utils.data.Dataset):
 
             from tlr.detector.negatives import read_mined
             mined = read_mined(data.mined)
-            for k, smp in enumerate(samples):
+            for k, smp in enumerate(self.samples):
                 neg = mined.get(str(Path(smp.image).resolve()))
                 if neg is None or not len(neg):
                     continue
                 if data.mined_dontcare:   # unlabelled lights among them: ignored by the loss, not background
-                    samples[k] = dataclasses.replace(smp, dontcare=np.concatenate([smp.dontcare, neg]).astype(np.float32))
+                    self.samples[k] = dataclasses.replace(smp, dontcare=np.concatenate([smp.dontcare, neg]).astype(np.float32))
                 else:
                     self.negatives[str(smp.image)] = neg
 
