@@ -14,7 +14,9 @@ the same heads in 15 % of the crops, into any (``plus_rendered_15``) or only int
 real light (``plus_rendered_empty``: data.paste_synth_empty); and ``plus_mined_dontcare`` (the
 shipped detector's confident detections that match no label in the training images, most of them
 real lights the labels left out, as don't-care boxes: data.mined, mined first with ``tlr mine
---labels <the three label files> --split train --out runs/mined.json``).
+--labels <the three label files> --split train --out runs/mined.json``); and ``plus_distractors``
+(rendered hard negatives: sign panels, some flush beside a light, tail lights, street lamps,
+wires, branches, in 30 % of the crops: data.paste_distractors).
 ``--tag`` keeps a second measurement of a variant apart (another machine: the rows of one table
 compare only within one tag). A variant whose results exist is skipped (re-run safe).
 Writes benchmarks/results/detector_recipe_ablation.{json,md}.
@@ -51,6 +53,9 @@ OFF = {
     # the shipped detector's confident detections that match no label in the training images (tlr mine ... --out
     # runs/mined.json; most of them on DTLD are real lights left unlabelled): as don't-care boxes
     "plus_mined_dontcare": {"mined": "runs/mined.json", "mined_dontcare": True},
+    # rendered hard negatives in 30 % of the crops: signs (half flush beside a light), tail lights, street lamps,
+    # wires, branches (data.paste_distractors)
+    "plus_distractors": {"paste_distractors": 0.3},
 }
 
 

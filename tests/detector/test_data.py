@@ -1,4 +1,4 @@
-"""Training crops: rendered heads pasted in (data.paste_synth)."""
+"""Training crops: rendered heads (data.paste_synth), distractors, mined detections."""
 
 import cv2
 import numpy as np
@@ -155,3 +155,24 @@ def test_mined_boxes_become_dont_care_when_asked(tmp_path):
     classes = lambda ds: [sorted(ds[i][1][:, 0].tolist()) for i in range(8)]
     assert sum(c == [-1.0, 0.0] for c in classes(on)) >= 5   # the light, and (in the crop) the mined box as don't-care
     assert all(c == [0.0] for c in classes(off))
+
+
+def test_distractors_are_drawn_around_the_lights_and_add_no_box(tmp_path):
+    from tlr.detector.data import paste_distractors
+
+    rng = np.random.default_rng(4)
+    box = np.array([[100, 100, 112, 136]], np.float32)
+    changed = 0
+    for _ in range(30):
+        crop = np.full((256, 256, 3), 160, np.uint8)
+        crop[100:136, 100:112] = 30
+        before = crop.copy()
+        paste_distractors(crop, box, rng)
+        assert (crop[100:136, 100:112] == before[100:136, 100:112]).all()     # the light untouched
+        changed += int((crop != before).any())
+    assert changed >= 25
+    d = DataConfig(crop_width=128, crop_height=128, paste_distractors=1.0, flip=0.0)
+    cv2.imwrite(str(tmp_path / "bg.png"), np.full((200, 300, 3), 150, np.uint8))
+    ds = CropDataset([Sample(tmp_path / "bg.png", 300, 200)], d, ModelConfig(input_width=320, input_height=192),
+                     length=4, seed=0)
+    assert all(len(ds[i][1]) == 0 for i in range(4))    # background: no box

@@ -94,6 +94,9 @@ class DataConfig:
                                        # centred on one of them instead (at the run-time scale, jittered) ...
     mined_dontcare: bool = False       # ... or as don't-care boxes (neither a light nor background in the loss), so
                                        # that an unlabelled light does not teach the network to miss lights like it
+    paste_distractors: float = 0.0     # probability of drawing 1-3 things that are not lights into a crop (hard
+                                       # negatives, no box): sign panels (some flush beside a labelled light), car
+                                       # tail-light pairs, street lamps on posts, overhead wires, bare branches
     paste_synth_empty: bool = False    # paste them only into crops that show no real light (so that no real
                                        # light's crop is changed: the real sources keep all their own samples)
 

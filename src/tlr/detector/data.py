@@ -75,6 +75,8 @@ class CropDataset(torch.utils.data.Dataset):
         if (self.data.paste_synth and rng.random() < self.data.paste_synth
                 and not (self.data.paste_synth_empty and len(cls))):
             boxes, cls = paste_rendered(crop, boxes, cls, rng, self.data)
+        if self.data.paste_distractors and rng.random() < self.data.paste_distractors:
+            paste_distractors(crop, boxes, rng)
         f, boxes = self._photometric(crop, boxes, rng)
         rgb = np.clip(f, 0, 255)[..., ::-1] * (1 / 255.0)
         image = torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1), dtype=np.float32))
@@ -285,6 +287,108 @@ def paste_rendered(crop: np.ndarray, boxes: np.ndarray, cls: np.ndarray, rng: np
     if f is not None:
         crop[:] = np.clip(f, 0, 255).astype(np.uint8)
     return np.array(boxes, np.float32).reshape(-1, 4), np.array(cls, np.int64)
+
+
+#: sign panel colours (BGR): direction and street-name green, motorway blue, white, red, yellow, brown
+_SIGN_BGR = ((60, 140, 20), (150, 80, 10), (235, 235, 235), (30, 30, 200), (20, 200, 230), (30, 60, 110))
+
+
+def paste_distractors(crop: np.ndarray, boxes: np.ndarray, rng: np.random.Generator) -> None:
+    """Draw 1-3 things that are not traffic lights into ``crop`` (uint8 BGR, in place), none over a
+    box in ``boxes`` (the crop's lights and don't-cares): what fools a detector on street scenes
+    (hard negatives; no box is added). A sign panel (sign colours, a white border or text strokes
+    sometimes; half of them flush beside a labelled light when there is one: a detector that
+    boxes a green sign with the head beside it reads the head green), a car's back with two red
+    tail lights, a street lamp's glow on its post, overhead wires (thin dark sagging lines) or a
+    bare branch (a dark forking line)."""
+    ch, cw = crop.shape[:2]
+    f = crop.astype(np.float32)
+    taken = [b for b in np.asarray(boxes, np.float32).reshape(-1, 4)]
+
+    def free(x1, y1, x2, y2) -> bool:
+        return not taken or not (iou_matrix(np.array([[x1, y1, x2, y2]], np.float32), np.array(taken)) > 0).any()
+
+    for _ in range(int(rng.integers(1, 4))):
+        kind = str(rng.choice(["sign", "tail", "lamp", "wire", "branch"], p=[0.35, 0.2, 0.15, 0.15, 0.15]))
+        if kind == "sign":
+            w = float(np.exp(rng.uniform(np.log(6), np.log(120))))
+            h = w * float(rng.uniform(0.3, 1.5))
+            if taken and rng.random() < 0.5:   # flush beside a light, as street-name signs hang
+                bx1, by1, bx2, by2 = taken[int(rng.integers(len(taken)))]
+                bh = by2 - by1
+                h = bh * float(rng.uniform(0.4, 1.2))
+                w = h * float(rng.uniform(0.8, 3.0))
+                gap = float(rng.uniform(0, 0.15)) * bh
+                x = bx1 - gap - w if rng.random() < 0.5 else bx2 + gap
+                y = float(rng.uniform(by1 - 0.2 * bh, max(by1 - 0.2 * bh, by2 - h)))
+            else:
+                x, y = float(rng.uniform(-0.2 * w, cw - 0.8 * w)), float(rng.uniform(-0.2 * h, ch - 0.8 * h))
+            if not free(x, y, x + w, y + h):
+                continue
+            colour = np.array(_SIGN_BGR[int(rng.integers(len(_SIGN_BGR)))], np.float32) * float(rng.uniform(0.6, 1.2))
+            p1, p2 = (int(x), int(y)), (int(x + w), int(y + h))
+            if rng.random() < 0.5:
+                cv2.rectangle(f, p1, p2, (225, 225, 225), -1)
+                bd = max(1, int(min(w, h) * 0.08))
+                cv2.rectangle(f, (p1[0] + bd, p1[1] + bd), (p2[0] - bd, p2[1] - bd), tuple(float(c) for c in colour), -1)
+            else:
+                cv2.rectangle(f, p1, p2, tuple(float(c) for c in colour), -1)
+            if h > 10 and rng.random() < 0.6:
+                for k in range(int(rng.integers(1, 3))):
+                    yy = int(y + h * (0.35 + 0.3 * k))
+                    cv2.line(f, (int(x + 0.15 * w), yy), (int(x + 0.75 * w), yy), (230, 230, 230), max(1, int(h * 0.06)))
+        elif kind in ("tail", "lamp"):
+            r = float(np.exp(rng.uniform(np.log(1.5), np.log(14))))
+            u, v = float(rng.uniform(0, cw)), float(rng.uniform(0, ch))
+            if kind == "tail":
+                w, h = 9 * r, 5 * r
+                if not free(u - w / 2, v - h / 2, u + w / 2, v + h / 2):
+                    continue
+                grey = float(rng.uniform(20, 90))
+                cv2.rectangle(f, (int(u - w / 2), int(v - h / 2)), (int(u + w / 2), int(v + h / 2)), (grey, grey, grey + 5), -1)
+                spots = [(u - 0.38 * w, v - 0.1 * h, (40, 40, 235)), (u + 0.38 * w, v - 0.1 * h, (40, 40, 235))]
+            else:
+                if not free(u - 3 * r, v - 3 * r, u + 3 * r, ch):
+                    continue
+                grey = float(rng.uniform(50, 120))
+                cv2.line(f, (int(u), int(v)), (int(u), ch), (grey, grey, grey), max(1, int(r * 0.5)))
+                tone = (60, 170, 245) if rng.random() < 0.6 else (225, 235, 245)   # sodium amber or white LED
+                spots = [(u, v, tone)]
+            for su, sv, bgr in spots:
+                yy, xx = np.mgrid[0:ch, 0:cw].astype(np.float32)
+                d2 = (xx - su) ** 2 + (yy - sv) ** 2
+                blob = np.exp(-d2 / (2 * (0.6 * r) ** 2))[..., None] * np.array([230, 235, 255], np.float32) * 0.5 \
+                    + np.exp(-d2 / (2 * (1.6 * r) ** 2))[..., None] * np.array(bgr, np.float32) * 0.6
+                f += blob
+        else:   # wires and branches: thin dark lines
+            grey = float(rng.uniform(15, 70))
+            thick = int(rng.integers(1, 3))
+            if kind == "wire":
+                for _ in range(int(rng.integers(1, 4))):
+                    y0, sag = float(rng.uniform(0, ch)), float(rng.uniform(0, 0.2 * ch))
+                    xs = np.linspace(0, cw, 24)
+                    ys = y0 + sag * (1 - ((xs - cw / 2) / (cw / 2)) ** 2) + float(rng.uniform(-0.1, 0.1)) * xs
+                    pts = np.stack([xs, ys], 1).astype(np.int32)
+                    cv2.polylines(f, [pts], False, (grey, grey, grey), thick)
+            else:
+                stack = [(float(rng.uniform(0, cw)), float(ch if rng.random() < 0.5 else rng.uniform(0, ch)),
+                          float(rng.uniform(-2.6, -0.5)), 4 + 2 * thick)]
+                segments = 0
+                while stack and segments < 40:
+                    x, y, ang, t = stack.pop()
+                    n = float(rng.uniform(8, 40))
+                    x2, y2 = x + n * np.cos(ang), y + n * np.sin(ang)
+                    cv2.line(f, (int(x), int(y)), (int(x2), int(y2)), (grey, grey, grey), max(1, int(t / 2)))
+                    segments += 1
+                    if t > 1.5:
+                        stack.append((x2, y2, ang + float(rng.uniform(-0.5, 0.5)), t * 0.8))
+                        if rng.random() < 0.4:
+                            stack.append((x2, y2, ang + float(rng.choice([-1, 1]) * rng.uniform(0.4, 1.0)), t * 0.6))
+    for b in taken:   # the lights stay as they were (a wire across a head, a glow over it: not what is taught here)
+        x1, y1, x2, y2 = (int(np.floor(b[0])), int(np.floor(b[1])), int(np.ceil(b[2])), int(np.ceil(b[3])))
+        x1, y1 = max(x1, 0), max(y1, 0)
+        f[y1:y2, x1:x2] = crop[y1:y2, x1:x2]
+    crop[:] = np.clip(f, 0, 255).astype(np.uint8)
 
 
 def collate(batch):
