@@ -110,6 +110,10 @@ class LostConfig:
     min_similarity: float = 0.6       # texture (LBP histograms, Bhattacharyya, 0..1) at least this alike ...
     texture_min_px: float = 12.0      # ... for lights at least this tall (a smaller one's LBP is noise: a 6 px
                                       # light resumed at 0.58 in the flashing test; place and size decide)
+    resume_distance: float = 0.5      # ... a one-detection resume only within this many heights of it (tighter than
+                                      # match_distance: a false detection near a lost light must not take its place;
+                                      # measured: at 1.0 synthetic seed 21's every-frame precision and state accuracy
+                                      # fell by 0.025, at 0.5 they stay within 0.01 on every sequence)
     resume_hits: int = 1              # detections in a row that resume a lost target where it was or was heading
                                       # (1: at once, as ByteTrack re-activates a lost track; it was a confirmed light),
                                       # when it is the only lost target there and no live one is near (side by side,
@@ -119,7 +123,7 @@ class LostConfig:
 
     def validate(self) -> None:
         require(self, max_age_s=">=0", max_targets=">=0", match_distance=">0", max_size_ratio=">=1",
-                min_similarity="0..1", texture_min_px=">=0", resume_hits=">=1")
+                min_similarity="0..1", texture_min_px=">=0", resume_hits=">=1", resume_distance=">0")
 
 
 @dataclass(frozen=True)

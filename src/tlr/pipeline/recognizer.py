@@ -533,9 +533,11 @@ class Recognizer:
 
     def _resumes_alone(self, box: np.ndarray, live: dict[int, np.ndarray], index: int) -> bool:
         """Whether a candidate at ``box`` may resume a lost target before ``buffer.confirm_hits``:
-        exactly one lost target could be it, and no live target (``live``: id -> box) lies within
-        ``lost.match_distance`` heights (heads side by side: one detection does not say which)."""
-        if len(self._lost_near(box, index)) != 1:
+        exactly one lost target could be it, within ``lost.resume_distance`` heights of where it was
+        or was heading, and no live target (``live``: id -> box) lies within ``lost.match_distance``
+        heights (heads side by side: one detection does not say which)."""
+        near = self._lost_near(box, index)
+        if len(near) != 1 or near[0][1] > self.cfg.lost.resume_distance:
             return False
         c = xyxy_to_cxcywh(np.asarray(box, np.float32)[None])[0]
         for other in live.values():
