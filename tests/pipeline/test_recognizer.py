@@ -466,6 +466,18 @@ def test_two_heads_side_by_side_keep_their_ids_through_a_shared_dark_phase():
     assert set(before) == {"left", "right"} and before == after and rec.resumed == 2
 
 
+def test_a_detection_off_the_lost_lights_place_waits_for_two_to_resume_it():
+    """Found again 0.8 heights from where it was lost (``lost.resume_distance`` 0.5): not at once,
+    but on the second detection, and then with its old id."""
+    frames = [frame_with_light(150)] * 30 + [frame_with_light(176)] * 60
+    empty = Detections(np.zeros((0, 4), np.float32), data={"class_probs": np.zeros((0, 4), np.float32)})
+    rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)))
+    outs = _run(rec, frames, lambda i: empty if 30 <= i < 60 else det(150 if i < 30 else 176))
+    before = {int(t) for o in outs[10:25] for t in o.track_id}
+    back = next(i for i in range(45, 90) if len(outs[i]))
+    assert back == 63 and {int(t) for t in outs[back].track_id} == before
+
+
 def test_beside_a_live_head_a_lost_one_waits_for_two_detections_to_resume():
     """The right head of two is hidden for 1 s while the left one stays seen: one detection beside
     a live head does not say which head it is, so the right one resumes its own id only after
