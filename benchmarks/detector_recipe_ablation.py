@@ -16,7 +16,8 @@ shipped detector's confident detections that match no label in the training imag
 real lights the labels left out, as don't-care boxes: data.mined, mined first with ``tlr mine
 --labels <the three label files> --split train --out runs/mined.json``); and ``plus_distractors``
 (rendered hard negatives: sign panels, some flush beside a light, tail lights, street lamps,
-wires, branches, in 30 % of the crops: data.paste_distractors).
+wires, branches, in 30 % of the crops: data.paste_distractors), and ``plus_rendered_distractors``
+(both).
 ``--tag`` keeps a second measurement of a variant apart (another machine: the rows of one table
 compare only within one tag). A variant whose results exist is skipped (re-run safe).
 Writes benchmarks/results/detector_recipe_ablation.{json,md}.
@@ -56,6 +57,7 @@ OFF = {
     # rendered hard negatives in 30 % of the crops: signs (half flush beside a light), tail lights, street lamps,
     # wires, branches (data.paste_distractors)
     "plus_distractors": {"paste_distractors": 0.3},
+    "plus_rendered_distractors": {"paste_synth": 0.3, "paste_distractors": 0.3},   # the two together
 }
 
 
