@@ -210,6 +210,7 @@ class Recognizer:
             vouch = lambda box, hits: hits >= self.cfg.lost.resume_hits and self._resumes_alone(box, then, index)  # noqa: E731
         decision = self.buffer.step(dets.xyxy, dets.score, then, det_index, vouch=vouch)
         vouched = set(decision.vouched)
+        self.resumed_ids.clear()   # (a window's confirmation may have resumed one since the last round)
         probs = dets.data.get("class_probs")
         for tid, di in decision.corrections:
             if det_index == index:
