@@ -171,8 +171,12 @@ def test_distractors_are_drawn_around_the_lights_and_add_no_box(tmp_path):
         assert (crop[100:136, 100:112] == before[100:136, 100:112]).all()     # the light untouched
         changed += int((crop != before).any())
     assert changed >= 25
-    d = DataConfig(crop_width=128, crop_height=128, paste_distractors=1.0, flip=0.0)
     cv2.imwrite(str(tmp_path / "bg.png"), np.full((200, 300, 3), 150, np.uint8))
-    ds = CropDataset([Sample(tmp_path / "bg.png", 300, 200)], d, ModelConfig(input_width=320, input_height=192),
-                     length=4, seed=0)
-    assert all(len(ds[i][1]) == 0 for i in range(4))    # background: no box
+    quiet = dict(crop_width=128, crop_height=128, flip=0.0, brightness=0.0, contrast=0.0, blur=0.0, noise=0.0)
+    model = ModelConfig(input_width=320, input_height=192)
+    ds = CropDataset([Sample(tmp_path / "bg.png", 300, 200)], DataConfig(**quiet, paste_distractors=1.0), model,
+                     length=8, seed=0)
+    plain = CropDataset([Sample(tmp_path / "bg.png", 300, 200)], DataConfig(**quiet), model, length=8, seed=0)
+    assert all(len(ds[i][1]) == 0 for i in range(8))    # background: no box
+    drawn = [float((ds[i][0] - plain[i][0]).abs().max()) for i in range(8)]   # the same window, drawn on or not
+    assert sum(v > 0.1 for v in drawn) >= 6, drawn
