@@ -23,6 +23,25 @@ def det(x: int, probs=(0.9, 0.05, 0.03, 0.02)) -> Detections:
     return Detections(box, score=np.array([0.9]), data={"class_probs": np.array([probs], np.float32)})
 
 
+def dets_for(xs, probs=(0.9, 0.05, 0.03, 0.02)) -> Detections:
+    """``det`` for several heads at once, at columns ``xs``."""
+    boxes = np.array([[x - 1, 99, x + 13, 131] for x in xs], np.float32).reshape(-1, 4)
+    return Detections(boxes, score=np.full(len(xs), 0.9), data={"class_probs": np.tile(
+        np.array([probs], np.float32), (len(xs), 1))})
+
+
+def two_heads(xa: int, xb: int) -> np.ndarray:
+    """Two heads like ``frame_with_light``'s, at columns ``xa`` and ``xb``."""
+    f = np.full((240, 320, 3), 110, np.uint8)
+    for x in (xa, xb):
+        f[100:130, x:x + 12] = (25, 25, 25)
+        f[102:111, x + 2:x + 10] = (40, 40, 250)
+    return f
+
+
+EMPTY = Detections(np.zeros((0, 4), np.float32), data={"class_probs": np.zeros((0, 4), np.float32)})
+
+
 def test_late_detection_catches_up_with_the_light():
     """Over ten seeds (the particle filter is random): never left where the detection was, and
     within 4 px of the light in the median."""
@@ -399,11 +418,10 @@ def test_a_lost_light_resumes_on_its_first_detection_and_a_new_one_waits_for_two
     """A lost light seen again where it was resumes its id on that very detection
     (``lost.resume_hits`` 1); a light elsewhere still needs ``buffer.confirm_hits`` detections."""
     frames = [frame_with_light(150)] * 90
-    empty = Detections(np.zeros((0, 4), np.float32), data={"class_probs": np.zeros((0, 4), np.float32)})
     hidden = range(30, 60)
     for resume, first_seen in ((1, 60), (2, 63)):
         rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False), lost=LostConfig(resume_hits=resume)))
-        outs = _run(rec, frames, lambda i: empty if i in hidden else det(150))
+        outs = _run(rec, frames, lambda i: EMPTY if i in hidden else det(150))
         before = {int(t) for o in outs[10:25] for t in o.track_id}
         back = next(i for i in range(45, 90) if len(outs[i]))
         assert back == first_seen and {int(t) for t in outs[back].track_id} == before, (resume, back)
@@ -444,22 +462,9 @@ def test_the_lost_memory_is_bounded():
 def test_two_heads_side_by_side_keep_their_ids_through_a_shared_dark_phase():
     """Two heads 2.5 heights apart go dark together for 0.7 s (no detections) and light again:
     each resumes its own id (the nearest lost target), not the other's."""
-    def two(xa, xb):
-        f = np.full((240, 320, 3), 110, np.uint8)
-        for x in (xa, xb):
-            f[100:130, x:x + 12] = (25, 25, 25)
-            f[102:111, x + 2:x + 10] = (40, 40, 250)
-        return f
-
-    def dets(xa, xb):
-        boxes = np.array([[xa - 1, 99, xa + 13, 131], [xb - 1, 99, xb + 13, 131]], np.float32)
-        return Detections(boxes, score=np.array([0.9, 0.9]), data={"class_probs": np.tile(
-            np.array([[0.9, 0.05, 0.03, 0.02]], np.float32), (2, 1))})
-
-    empty = Detections(np.zeros((0, 4), np.float32), data={"class_probs": np.zeros((0, 4), np.float32)})
     rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)))
-    frames = [two(120, 195)] * 90
-    outs = _run(rec, frames, lambda i: empty if 30 <= i < 51 else dets(120, 195))
+    frames = [two_heads(120, 195)] * 90
+    outs = _run(rec, frames, lambda i: EMPTY if 30 <= i < 51 else dets_for([120, 195]))
     def ids_by_side(o):
         return {("left" if b[0] < 160 else "right"): int(t) for b, t in zip(o.xyxy, o.track_id)}
     before, after = ids_by_side(outs[20]), ids_by_side(outs[80])
@@ -470,9 +475,8 @@ def test_a_detection_off_the_lost_lights_place_waits_for_two_to_resume_it():
     """Found again 0.8 heights from where it was lost (``lost.resume_distance`` 0.5): not at once,
     but on the second detection, and then with its old id."""
     frames = [frame_with_light(150)] * 30 + [frame_with_light(176)] * 60
-    empty = Detections(np.zeros((0, 4), np.float32), data={"class_probs": np.zeros((0, 4), np.float32)})
     rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)))
-    outs = _run(rec, frames, lambda i: empty if 30 <= i < 60 else det(150 if i < 30 else 176))
+    outs = _run(rec, frames, lambda i: EMPTY if 30 <= i < 60 else det(150 if i < 30 else 176))
     before = {int(t) for o in outs[10:25] for t in o.track_id}
     back = next(i for i in range(45, 90) if len(outs[i]))
     assert back == 63 and {int(t) for t in outs[back].track_id} == before
@@ -482,21 +486,9 @@ def test_beside_a_live_head_a_lost_one_waits_for_two_detections_to_resume():
     """The right head of two is hidden for 1 s while the left one stays seen: one detection beside
     a live head does not say which head it is, so the right one resumes its own id only after
     ``buffer.confirm_hits`` detections; the left one keeps its id throughout."""
-    def two(xa, xb):
-        f = np.full((240, 320, 3), 110, np.uint8)
-        for x in (xa, xb):
-            f[100:130, x:x + 12] = (25, 25, 25)
-            f[102:111, x + 2:x + 10] = (40, 40, 250)
-        return f
-
-    def dets(xs):
-        boxes = np.array([[x - 1, 99, x + 13, 131] for x in xs], np.float32)
-        return Detections(boxes, score=np.full(len(xs), 0.9), data={"class_probs": np.tile(
-            np.array([[0.9, 0.05, 0.03, 0.02]], np.float32), (len(xs), 1))})
-
     rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)))
-    frames = [two(120, 195)] * 90
-    outs = _run(rec, frames, lambda i: dets([120]) if 30 <= i < 60 else dets([120, 195]))
+    frames = [two_heads(120, 195)] * 90
+    outs = _run(rec, frames, lambda i: dets_for([120]) if 30 <= i < 60 else dets_for([120, 195]))
     right = lambda o: [int(t) for b, t in zip(o.xyxy, o.track_id) if b[0] > 160]
     left = {int(t) for o in outs[5:] for b, t in zip(o.xyxy, o.track_id) if b[0] < 160}
     back = next(i for i in range(45, 90) if right(outs[i]))
@@ -509,9 +501,6 @@ def dark_head(x: int) -> np.ndarray:
     f[100:130, x:x + 12] = (25, 25, 25)
     f[102:111, x + 2:x + 10] = (45, 45, 50)
     return f
-
-
-EMPTY = Detections(np.zeros((0, 4), np.float32), data={"class_probs": np.zeros((0, 4), np.float32)})
 
 
 def test_a_head_whose_lamps_go_dark_stays_a_target_reported_off():

@@ -128,7 +128,6 @@ class Recognizer:
         self._after_jump = False                # the next detection starts its boxes unconfirmed
         self.lost: OrderedDict[int, LostTarget] = OrderedDict()   # ended by the buffer, may resume
         self.resumed = 0                        # targets resumed from the lost memory so far
-        self.resumed_ids: set[int] = set()      # ... in the detection round being applied
         self._t = 0.0                           # the current frame's time, seconds
         self._held_colour = dataclasses.replace(config.colour, hue_weight=1.0, detector_weight=0.0)
 
@@ -210,7 +209,6 @@ class Recognizer:
             vouch = lambda box, hits: hits >= self.cfg.lost.resume_hits and self._resumes_alone(box, then, index)  # noqa: E731
         decision = self.buffer.step(dets.xyxy, dets.score, then, det_index, vouch=vouch)
         vouched = set(decision.vouched)
-        self.resumed_ids.clear()   # (a window's confirmation may have resumed one since the last round)
         probs = dets.data.get("class_probs")
         for tid, di in decision.corrections:
             if det_index == index:
@@ -247,13 +245,13 @@ class Recognizer:
             at = self._clip(box + np.tile(v * (index - det_index), 2), frame)
             if not _usable(at):
                 continue
+            resumed = self.resumed
             tid = self._start(seen, box, at, v, None if probs is None else probs[di], index)
-            if di in vouched and tid not in self.resumed_ids:   # vouched for, but its texture is another's
+            if di in vouched and self.resumed == resumed:   # vouched for, but its texture is another's
                 self.targets[tid].confirmed = False
                 self.buffer.provisional(tid)
             if det_index == index:
                 self._fresh.add(tid)
-        self.resumed_ids.clear()
         self.current = self.tracker.boxes()
         self._remember(index)
 
@@ -388,7 +386,6 @@ class Recognizer:
             self.targets[tid] = Target(filter=lost.filter, first_frame=lost.first_frame, corrected=index,
                                        hits=lost.hits + 1, first_t=lost.first_t)
             self.resumed += 1
-            self.resumed_ids.add(tid)
         else:
             self.targets[tid] = Target(filter=LightStateFilter(self.cfg.state), first_frame=index, corrected=index,
                                        first_t=self._t)
