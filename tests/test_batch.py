@@ -135,7 +135,7 @@ def test_long_recordings_are_sharded_and_their_tracks_stitched(tmp_path, monkeyp
     """90 frames in shards of 1 s overlapping by 0.5 s: the merged lights cover every frame once,
     a light that one unsharded run follows with one id keeps one id across both boundaries; the
     summary lists the shards and the tracks joined."""
-    from tlr.boxes import iou_matrix
+    from tlr.boxes import centre_distance, iou_matrix
     from tlr.datasets import read_dataset
 
     clip = tmp_path / "clip"
@@ -180,8 +180,7 @@ def test_long_recordings_are_sharded_and_their_tracks_stitched(tmp_path, monkeyp
             ids = [int(x) for x in smp.track_ids]
             if t in ids and len(ids) > 1:
                 g = ids.index(t)
-                c = (smp.boxes[:, :2] + smp.boxes[:, 2:]) / 2
-                d = np.hypot(*(c - c[g]).T)
+                d = centre_distance(smp.boxes[g:g + 1], smp.boxes)[0]
                 d[g] = np.inf
                 if d.min() < 3 * (smp.boxes[g, 3] - smp.boxes[g, 1]):
                     return False
@@ -191,6 +190,6 @@ def test_long_recordings_are_sharded_and_their_tracks_stitched(tmp_path, monkeyp
     # the lights one unsharded run follows with one id through the whole clip (across both boundaries)
     steady = [t for t in a if len(a[t]) == 1 and alone(t)
               and sum(int(t) in [int(x) for x in smp.track_ids] for smp in samples) >= 80]
-    assert steady, a   # light 3 here (with the 0.4.0 detector; two other steady ones have a neighbour)
+    assert steady, a   # light 3 with the 0.4.0 detector (the others it follows with one id have a light within 3 heights)
     for t in steady:
         assert len(b[t]) == 1, (t, a[t], b[t])
