@@ -1,10 +1,10 @@
 """Identities on the labelled sequences: IDF1, ID switches and fragmentations (py-motmetrics,
 through ``tlr eval pipeline``'s scoring) of the every-frame pipeline with the shipped detector:
-the default, earlier releases' settings (0.4.0: no camera motion, the dark hold's texture
-threshold 0.7, no minimum age; 0.5.0: a lost target resumed after two detections, not one), and
-the default without the lost memory.
+the default, earlier releases' settings (0.7.0: no lost claims; 0.5.0: a lost target resumed
+after two detections, not one), and the default without the lost memory. (0.4.0's row, no camera
+motion and the dark hold's texture threshold 0.7, is in ``identity_0.3.0.md``.)
 
-    python benchmarks/identity.py
+    python benchmarks/identity.py [--model ONNX --name SUFFIX]
 
 Writes benchmarks/results/identity.{md,json}.
 """
@@ -29,14 +29,12 @@ SHARED = ROOT.parent / "shared" / "data"
 
 
 def settings(base: PipelineConfig) -> dict[str, PipelineConfig]:
-    """The default; 0.4.0's (no camera motion, the dark hold's texture at 0.7 and no minimum age;
-    at 30 fps ``detect_hz`` changes nothing); 0.5.0's (a lost target resumed only after
+    """The default; 0.7.0's (no lost claims: a detection where a lost light was may correct the live
+    target beside it); 0.5.0's (a lost target resumed only after
     ``buffer.confirm_hits`` detections); the default without the lost memory."""
     return {
         "default": base,
-        "0.4.0 (no camera motion, hold texture 0.7, no hold age)": dataclasses.replace(
-            base, camera_motion=dataclasses.replace(base.camera_motion, enabled=False),
-            dark_hold=dataclasses.replace(base.dark_hold, min_similarity=0.7, min_age_s=0.0)),
+        "0.7.0 (no lost claims)": dataclasses.replace(base, lost=dataclasses.replace(base.lost, claims=False)),
         "0.5.0 (a lost target resumed after 2 detections)": dataclasses.replace(
             base, lost=dataclasses.replace(base.lost, resume_hits=2)),
         "no lost memory": dataclasses.replace(base, lost=dataclasses.replace(base.lost, enabled=False)),
@@ -44,6 +42,11 @@ def settings(base: PipelineConfig) -> dict[str, PipelineConfig]:
 
 
 def main() -> None:
+    import argparse
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--model", default=None, help="detector ONNX (default: the shipped one)")
+    ap.add_argument("--name", default="", help="results file suffix")
+    args = ap.parse_args()
     seqs = []
     if (SHARED / "udacity_site").exists():
         seqs.append(("udacity_site", read_dataset(SHARED / "udacity_site" / "labels.csv"), SHARED / "udacity_site" / "frames"))
@@ -51,7 +54,8 @@ def main() -> None:
         folder = pipeline_drive(seed, 300)
         seqs.append((f"synthetic seed {seed}", read_dataset(folder / "labels.csv"), folder / "frames"))
     base = PipelineConfig()
-    det = make_detector(base)
+    det = make_detector(base if args.model is None else dataclasses.replace(
+        base, detector=dataclasses.replace(base.detector, model=args.model)))
     rows = []
     for name, samples, frames in seqs:
         for setting, cfg in settings(base).items():
@@ -60,8 +64,9 @@ def main() -> None:
                          "precision": r["precision"], "recall": r["recall"], "state_accuracy": r["state_accuracy"]})
             print(rows[-1], flush=True)
     lines = ["# Identities: this release's settings against earlier ones' and without the lost memory "
-             "(every-frame, shipped detector)", "",
-             f"Machine: {describe()}", "Command: `python benchmarks/identity.py`", "",
+             f"(every-frame, {'shipped detector' if args.model is None else args.model})", "",
+             f"Machine: {describe()}", "Command: `python benchmarks/identity.py"
+             + ("" if args.model is None else f" --model {args.model} --name {args.name}") + "`", "",
              "IDF1, ID switches, fragmentations: py-motmetrics on the labelled frames (IoU >= 0.5); udacity_site's "
              "labels carry no track ids, so only its precision and recall are shown.", "",
              "| sequence | setting | IDF1 | ID switches | fragmentations | lights | P | R | state acc. |",
@@ -72,8 +77,9 @@ def main() -> None:
                      f"{f(r.get('id_switches'))} | {f(r.get('fragmentations'))} | {f(r.get('lights'))} | "
                      f"{r['precision']:.3f} | {r['recall']:.3f} | {f(r['state_accuracy'])} |")
     out = ROOT / "benchmarks" / "results"
-    (out / "identity.md").write_text("\n".join(lines) + "\n")
-    (out / "identity.json").write_text(json.dumps(rows, indent=1))
+    suffix = f"_{args.name}" if args.name else ""
+    (out / f"identity{suffix}.md").write_text("\n".join(lines) + "\n")
+    (out / f"identity{suffix}.json").write_text(json.dumps(rows, indent=1))
     print("\n".join(lines))
 
 

@@ -359,19 +359,31 @@ def cmd_export(args) -> int:
 
 
 def _args_average(q) -> None:
-    q.add_argument("checkpoints", nargs="+", help="two or more checkpoints of one architecture")
-    q.add_argument("--out", required=True, help="checkpoint to write (export it with tlr export)")
+    q.add_argument("checkpoints", nargs="+", help="two or more checkpoints of one architecture, or two or more "
+                   "exported models (.onnx: the mean of their folded weights, written as a model)")
+    q.add_argument("--out", required=True, help="checkpoint to write (export it with tlr export); .onnx for models")
     q.add_argument("--weights", type=float, nargs="+", help="one weight per checkpoint (default: equal); with a "
                    "run's init.pt: WiSE-FT")
 
 
 def cmd_average(args) -> int:
+    how = "weighted mean" if args.weights else "mean"
+    onnx_in = [str(p).endswith(".onnx") for p in args.checkpoints]
+    if any(onnx_in):
+        if not all(onnx_in) or not str(args.out).endswith(".onnx"):
+            raise TlrError("tlr average: either checkpoints (.pt) to a checkpoint, or models (.onnx) to a .onnx model")
+        for p in args.checkpoints:
+            if not Path(p).is_file():
+                raise TlrError(f"model not found: {p}")
+        from tlr.detector.average import average_exported
+        average_exported(args.checkpoints, args.out, args.weights)
+        print(f"wrote {args.out} ({how} of the folded weights of {len(args.checkpoints)} models)")
+        return 0
     try:
         from tlr.detector.average import average_checkpoints
     except ImportError as e:
         raise TlrError(f"average needs torch: pip install torch==2.13.0 'tlr[train]' ({e.name} is missing)") from None
     average_checkpoints(args.checkpoints, args.out, args.weights)
-    how = "weighted mean" if args.weights else "mean"
     print(f"wrote {args.out} ({how} of the EMA weights of {len(args.checkpoints)} checkpoints)")
     return 0
 

@@ -166,3 +166,46 @@ def test_average_is_the_mean_of_the_weights_and_exports(trained, tmp_path):
     torch.save(dict(ck, config=cfg), tmp_path / "mixed.pt")
     r = tlr("export", str(tmp_path / "mixed.pt"), "--out", str(tmp_path / "m.onnx"))
     assert r.returncode == 2 and "do not fit" in r.stderr and r.stderr.count("\n") == 1, r.stderr
+
+
+def test_average_of_exported_models_is_the_mean_of_their_folded_weights(trained, tmp_path):
+    """``tlr average a.onnx b.onnx --out soup.onnx``: a soup of runs whose checkpoints are gone."""
+    import numpy as np
+    import onnx
+    import torch
+    from onnx import numpy_helper
+    r = tlr("export", str(trained / "run" / "last.pt"), "--out", str(tmp_path / "a.onnx"))
+    assert r.returncode == 0, r.stderr
+    a = onnx.load(str(tmp_path / "a.onnx"))
+    b = onnx.load(str(tmp_path / "a.onnx"))
+    for t in b.graph.initializer:
+        x = numpy_helper.to_array(t)
+        if x.dtype.kind == "f":
+            t.CopyFrom(numpy_helper.from_array((x * 3).astype(x.dtype), t.name))
+    onnx.save(b, str(tmp_path / "b.onnx"))
+    r = tlr("average", str(tmp_path / "a.onnx"), str(tmp_path / "b.onnx"), "--out", str(tmp_path / "soup.onnx"))
+    assert r.returncode == 0, r.stderr
+    soup = onnx.load(str(tmp_path / "soup.onnx"))
+    before = {t.name: numpy_helper.to_array(t) for t in a.graph.initializer}
+    floats = [t for t in soup.graph.initializer if numpy_helper.to_array(t).dtype.kind == "f"]
+    assert floats and all(np.allclose(numpy_helper.to_array(t), 2 * before[t.name], rtol=1e-5) for t in floats)
+    meta = {p.key: p.value for p in soup.metadata_props}
+    assert [x["path"] for x in json.loads(meta["tlr_averaged_from"])] == [str(tmp_path / "a.onnx"), str(tmp_path / "b.onnx")]
+    assert "tlr_metrics" not in meta and json.loads(meta["tlr_config"]) == json.loads(
+        {p.key: p.value for p in a.metadata_props}["tlr_config"])
+    r = tlr("detect", str(trained / "val" / "frames"), "--out", str(tmp_path / "det"), "--model",
+            str(tmp_path / "soup.onnx"), "--backend", "onnxruntime")
+    assert r.returncode == 0, r.stderr
+    # another architecture, or a checkpoint beside a model: refused with one line, nothing written
+    from tlr.config import from_dict
+    from tlr.detector.config import DetectorExperiment
+    from tlr.detector.model import Detector
+    ck = torch.load(trained / "run" / "last.pt", weights_only=False)
+    cfg = json.loads(json.dumps(ck["config"]))
+    cfg["model"]["width"] = 0.5
+    torch.save(dict(ck, config=cfg, model=Detector(from_dict(DetectorExperiment, cfg).model).state_dict()), tmp_path / "wide.pt")
+    assert tlr("export", str(tmp_path / "wide.pt"), "--out", str(tmp_path / "wide.onnx")).returncode == 0
+    for other in (tmp_path / "wide.onnx", trained / "run" / "last.pt"):
+        r = tlr("average", str(tmp_path / "a.onnx"), str(other), "--out", str(tmp_path / "x.onnx"))
+        assert r.returncode == 2 and r.stderr.count("\n") == 1, r.stderr
+        assert not (tmp_path / "x.onnx").exists()

@@ -62,3 +62,58 @@ def average_checkpoints(paths: list[str | Path], out: str | Path, weights: list[
     with atomic_path(out) as tmp:
         torch.save(result, tmp)
     return result
+
+
+def average_exported(paths: list[str | Path], out: str | Path, weights: list[float] | None = None) -> dict:
+    """Write the (weighted) mean of exported detectors' weights to the ONNX file ``out`` and
+    return its ``averaged_from`` record.
+
+    Export folds every batch norm into its convolution, so this is the mean of the folded
+    weights: for runs fine-tuned from one start it stays close to the mean of the networks (a
+    soup of runs whose checkpoints are gone). The models must be one graph (the same nodes and
+    weight shapes: one architecture, exported by one tlr); the first model's metadata (its
+    operating point and pyramid included) is kept, with ``tlr_averaged_from`` added and its
+    training step and val metrics dropped."""
+    import json
+
+    import numpy as np
+    import onnx
+    from onnx import numpy_helper
+
+    from tlr.detector.export import FORMAT
+    from tlr.io.models import read_tlr_onnx
+
+    if len(paths) < 2:
+        raise TlrError("tlr average needs at least two models")
+    for p in paths:
+        read_tlr_onnx(Path(p), FORMAT, "a tlr detector", "tlr export")   # one-line refusal of a foreign file
+    protos = [onnx.load(str(p)) for p in paths]
+    ops0 = [n.op_type for n in protos[0].graph.node]
+    inits = [{t.name: t for t in m.graph.initializer} for m in protos]
+    for p, m, init in zip(paths[1:], protos[1:], inits[1:]):
+        same = [n.op_type for n in m.graph.node] == ops0 and init.keys() == inits[0].keys() and all(
+            tuple(init[k].dims) == tuple(inits[0][k].dims) for k in init)
+        if not same:
+            raise TlrError(f"{p}: its graph differs from {paths[0]}'s; only models of one architecture can be averaged")
+    if weights is None:
+        weights = [1.0] * len(paths)
+    if len(weights) != len(paths) or any(w < 0 for w in weights) or sum(weights) <= 0:
+        raise TlrError(f"--weights: one non-negative weight per model, not all 0; got {weights}")
+    w = [float(x) / sum(weights) for x in weights]
+    result = protos[0]
+    for t in result.graph.initializer:
+        first = numpy_helper.to_array(t)
+        if first.dtype.kind != "f":
+            continue
+        mean = sum(numpy_helper.to_array(init[t.name]).astype(np.float64) * wi for init, wi in zip(inits, w))
+        t.CopyFrom(numpy_helper.from_array(mean.astype(first.dtype), t.name))
+    record = [{"path": str(p), "weight": wi} for p, wi in zip(paths, w)]
+    # the first model's training step and val metrics are not the mean's: dropped
+    keep = [(p.key, p.value) for p in result.metadata_props if p.key not in ("tlr_train_step", "tlr_metrics", "tlr_averaged_from")]
+    del result.metadata_props[:]
+    for k, v in keep + [("tlr_averaged_from", json.dumps(record))]:
+        entry = result.metadata_props.add()
+        entry.key, entry.value = k, v
+    with atomic_path(Path(out)) as tmp:
+        onnx.save(result, str(tmp))
+    return {"averaged_from": record}
