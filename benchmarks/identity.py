@@ -1,12 +1,12 @@
 """Identities on the labelled sequences: IDF1, ID switches and fragmentations (py-motmetrics,
 through ``tlr eval pipeline``'s scoring) of the every-frame pipeline with the shipped detector:
-the default, earlier releases' settings (0.7.0: no lost claims; 0.5.0: a lost target resumed
-after two detections, not one), and the default without the lost memory. (0.4.0's row, no camera
-motion and the dark hold's texture threshold 0.7, is in ``identity_0.3.0.md``.)
+the default, earlier releases' settings (0.4.0: no camera motion, the dark hold's texture
+threshold 0.7, no minimum age; 0.5.0: a lost target resumed after two detections, not one), and
+the default without the lost memory.
 
     python benchmarks/identity.py [--model ONNX --name SUFFIX]
 
-Writes benchmarks/results/identity.{md,json}.
+Writes benchmarks/results/identity.{md,json} (identity_SUFFIX with --name).
 """
 
 from __future__ import annotations
@@ -29,12 +29,14 @@ SHARED = ROOT.parent / "shared" / "data"
 
 
 def settings(base: PipelineConfig) -> dict[str, PipelineConfig]:
-    """The default; 0.7.0's (no lost claims: a detection where a lost light was may correct the live
-    target beside it); 0.5.0's (a lost target resumed only after
+    """The default; 0.4.0's (no camera motion, the dark hold's texture at 0.7 and no minimum age;
+    at 30 fps ``detect_hz`` changes nothing); 0.5.0's (a lost target resumed only after
     ``buffer.confirm_hits`` detections); the default without the lost memory."""
     return {
         "default": base,
-        "0.7.0 (no lost claims)": dataclasses.replace(base, lost=dataclasses.replace(base.lost, claims=False)),
+        "0.4.0 (no camera motion, hold texture 0.7, no hold age)": dataclasses.replace(
+            base, camera_motion=dataclasses.replace(base.camera_motion, enabled=False),
+            dark_hold=dataclasses.replace(base.dark_hold, min_similarity=0.7, min_age_s=0.0)),
         "0.5.0 (a lost target resumed after 2 detections)": dataclasses.replace(
             base, lost=dataclasses.replace(base.lost, resume_hits=2)),
         "no lost memory": dataclasses.replace(base, lost=dataclasses.replace(base.lost, enabled=False)),

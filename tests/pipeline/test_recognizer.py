@@ -552,26 +552,3 @@ def test_a_light_followed_under_min_age_is_not_held():
                                       dark_hold=DarkHoldConfig(min_hits=3, min_age_s=0.5)))
     outs = _run(young, frames, lambda i: det(150) if i < 18 else EMPTY)
     assert all(len(o) == 1 for o in outs[35:])
-
-
-def test_a_detection_where_a_lost_head_was_is_not_given_to_the_live_one_beside_it():
-    """Two heads 0.6 heights apart: the right one is missed for 1 s (lost), then the left one goes
-    unseen (dark) while the right one is detected again. The right one's detections are its own
-    (``lost.claims``): they resume its id and do not pull the left head's target, and id, across;
-    without the claim the left target takes them."""
-    frames = [two_heads(120, 140)] * 100
-    dets_at = lambda i: dets_for([120, 140]) if i < 30 else dets_for([120]) if i < 60 else dets_for([140])  # noqa: E731
-
-    def at(o, side):
-        return {int(t) for b, t in zip(o.xyxy, o.track_id) if (b[0] < 130) == (side == "left")}
-
-    for claims in (True, False):
-        rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False), lost=LostConfig(claims=claims)))
-        outs = _run(rec, frames, dets_at)
-        left, right = at(outs[20], "left"), at(outs[20], "right")
-        assert len(left) == 1 and len(right) == 1 and left != right
-        later = set().union(*(at(o, "right") for o in outs[70:]))
-        if claims:
-            assert later == right, later
-        else:
-            assert left & later, later

@@ -120,10 +120,6 @@ class LostConfig:
                                       # one detection does not say which head it is); otherwise, and for new lights,
                                       # buffer.confirm_hits. One whose texture then fails the match starts afresh,
                                       # provisional (the next miss ends it)
-    claims: bool = True               # a detection within resume_distance of a lost target, and nearer to it than
-                                      # to a live one, is the lost light's: it neither corrects (buffer) nor
-                                      # re-centres (window) the live one (a flashing head's neighbour lit in its
-                                      # dark phase took its target and id: flashing seed 31)
 
     def validate(self) -> None:
         require(self, max_age_s=">=0", max_targets=">=0", match_distance=">0", max_size_ratio=">=1",

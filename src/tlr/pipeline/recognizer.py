@@ -207,8 +207,7 @@ class Recognizer:
         vouch = None
         if self.cfg.lost.enabled and self.lost:   # a lost light seen again resumes after lost.resume_hits
             vouch = lambda box, hits: hits >= self.cfg.lost.resume_hits and self._resumes_alone(box, then, index)  # noqa: E731
-        forbid = self._claimed_pairs(list(then.values()), dets.xyxy, index)
-        decision = self.buffer.step(dets.xyxy, dets.score, then, det_index, vouch=vouch, forbid=forbid)
+        decision = self.buffer.step(dets.xyxy, dets.score, then, det_index, vouch=vouch)
         vouched = set(decision.vouched)
         probs = dets.data.get("class_probs")
         for tid, di in decision.corrections:
@@ -293,11 +292,8 @@ class Recognizer:
             # light's box that the tracker let drift by a pixel or two
             dist = centre_distance(cur.xyxy[k][None], d.xyxy)[0]
             h = np.maximum(np.maximum(d.xyxy[:, 3] - d.xyxy[:, 1], cur.xyxy[k][3] - cur.xyxy[k][1]), 2.0)
-            # a box that another light (lost, or another target) is nearer to is that light's
-            claimed = self._claimed_pairs([cur.xyxy[k]], d.xyxy, index, others=np.delete(cur.xyxy, k, axis=0))
-            rel = np.where(claimed[0], np.inf, dist / h) if claimed is not None else dist / h
-            j = int(np.argmin(rel))
-            if not np.isfinite(rel[j]) or dist[j] > rc.max_shift * h[j]:
+            j = int(np.argmin(dist / h))
+            if dist[j] > rc.max_shift * h[j]:
                 continue
             tid = int(cur.track_id[k])
             box = self._clip(d.xyxy[j], frame)
@@ -547,31 +543,6 @@ class Recognizer:
             if float(np.linalg.norm(c[:2] - p[:2])) <= self.cfg.lost.match_distance * max(float(c[3]), float(p[3]), 2.0):
                 return False
         return True
-
-    def _claimed_pairs(self, targets: list[np.ndarray], boxes: np.ndarray, index: int,
-                       others: np.ndarray | None = None) -> np.ndarray | None:
-        """(len(targets), len(boxes)): True where a box is another light's rather than the
-        target's (``lost.claims``): a lost target within ``lost.resume_distance`` heights of where
-        it was or was heading is nearer to the box, or (``others``, the other live targets' boxes)
-        a live one is. Distances in heights of the larger box. None when nothing can claim."""
-        lc = self.cfg.lost
-        if not lc.enabled or not lc.claims or not len(targets) or not len(boxes) \
-                or (not self.lost and (others is None or not len(others))):
-            return None
-        boxes = np.asarray(boxes, np.float32).reshape(-1, 4)
-        t = np.asarray(targets, np.float32).reshape(-1, 4)
-        ht = np.maximum(np.maximum(t[:, 3] - t[:, 1], 2.0)[:, None], (boxes[:, 3] - boxes[:, 1])[None, :])
-        mine = centre_distance(t, boxes) / ht
-        theirs = np.full(len(boxes), np.inf)
-        for j, box in enumerate(boxes):
-            near = self._lost_near(box, index) if self.lost else []
-            if near and near[0][1] <= lc.resume_distance:
-                theirs[j] = near[0][1]
-        if others is not None and len(others):
-            o = np.asarray(others, np.float32).reshape(-1, 4)
-            ho = np.maximum(np.maximum(o[:, 3] - o[:, 1], 2.0)[:, None], (boxes[:, 3] - boxes[:, 1])[None, :])
-            theirs = np.minimum(theirs, (centre_distance(o, boxes) / ho).min(axis=0))
-        return theirs[None, :] < mine
 
     def _lost_near(self, box: np.ndarray, index: int) -> list[tuple[int, float, float]]:
         """The lost targets ``box`` could be by place and size, the nearest first: (id, distance

@@ -42,9 +42,8 @@ class BufferDecision:
                                                                       # on the caller's word (``vouch``)
 
 
-def _match(a: np.ndarray, b: np.ndarray, max_dist_h: float, forbid: np.ndarray | None = None) -> list[tuple[int, int]]:
-    """Greedy nearest-centre matching of boxes a (N, 4) to b (M, 4) within max_dist_h box heights;
-    ``forbid`` (N, M), when given, marks pairs that may not match."""
+def _match(a: np.ndarray, b: np.ndarray, max_dist_h: float) -> list[tuple[int, int]]:
+    """Greedy nearest-centre matching of boxes a (N, 4) to b (M, 4) within max_dist_h box heights."""
     if len(a) == 0 or len(b) == 0:
         return []
     d = centre_distance(a, b)
@@ -57,7 +56,7 @@ def _match(a: np.ndarray, b: np.ndarray, max_dist_h: float, forbid: np.ndarray |
         i, j = np.unravel_index(flat, d.shape)
         if d[i, j] > limit[i, j]:
             break
-        if i in used_a or j in used_b or (forbid is not None and forbid[i, j]):
+        if i in used_a or j in used_b:
             continue
         used_a.add(i); used_b.add(j)
         pairs.append((int(i), int(j)))
@@ -86,14 +85,12 @@ class InterFrameBuffer:
         self._misses[track_id] = self.cfg.max_misses - 1
 
     def step(self, detections: np.ndarray, scores: np.ndarray, tracks: dict[int, np.ndarray],
-             frame_index: int = 0, vouch=None, forbid: np.ndarray | None = None) -> BufferDecision:
+             frame_index: int = 0, vouch=None) -> BufferDecision:
         """One detection round: ``detections`` (N, 4) computed on frame ``frame_index``,
         ``tracks`` the targets' boxes on that same frame (id -> (4,)). A new target comes with
         the candidate box that it confirmed and that box's frame (its motion so far).
         ``vouch(box, hits) -> bool``, when given, lets a candidate with fewer than
-        ``confirm_hits`` hits enter now (a lost target seen again where it was heading).
-        ``forbid`` (len(tracks), N), when given, marks (target, detection) pairs that may not match
-        (a detection another, lost, light claims: it stays a candidate)."""
+        ``confirm_hits`` hits enter now (a lost target seen again where it was heading)."""
         c = self.cfg
         keep = np.nonzero(np.asarray(scores) >= c.min_score)[0]
         dets = np.asarray(detections, np.float32).reshape(-1, 4)[keep]
@@ -103,8 +100,7 @@ class InterFrameBuffer:
         # 1. detections near a target correct it
         matched_dets = set()
         confirmed = set()
-        no = None if forbid is None else np.asarray(forbid, bool).reshape(len(ids), -1)[:, keep]
-        for ti, di in _match(track_boxes, dets, c.match_distance, no):
+        for ti, di in _match(track_boxes, dets, c.match_distance):
             out.corrections.append((ids[ti], int(keep[di])))
             matched_dets.add(di)
             confirmed.add(ids[ti])
