@@ -26,6 +26,15 @@ from tlr.errors import TlrError
 from tlr.io.files import atomic_path
 
 
+def _normalised(weights: list[float] | None, n: int, what: str) -> list[float]:
+    """``weights`` (None: equal) for ``n`` ingredients, summing to 1; refused in one line otherwise."""
+    if weights is None:
+        weights = [1.0] * n
+    if len(weights) != n or any(w < 0 for w in weights) or sum(weights) <= 0:
+        raise TlrError(f"--weights: one non-negative weight per {what}, not all 0; got {weights}")
+    return [float(x) / sum(weights) for x in weights]
+
+
 def average_checkpoints(paths: list[str | Path], out: str | Path, weights: list[float] | None = None) -> dict:
     """Write the average (uniform, or by ``weights``, normalised) of the checkpoints' EMA weights
     to ``out`` and return it.
@@ -42,11 +51,7 @@ def average_checkpoints(paths: list[str | Path], out: str | Path, weights: list[
                            "only checkpoints of one architecture can be averaged")
         if ck.get("class_names") != ck0.get("class_names"):
             raise TlrError(f"{path}: class names {ck.get('class_names')} differ from {ck0.get('class_names')}")
-    if weights is None:
-        weights = [1.0] * len(paths)
-    if len(weights) != len(paths) or any(w < 0 for w in weights) or sum(weights) <= 0:
-        raise TlrError(f"--weights: one non-negative weight per checkpoint, not all 0; got {weights}")
-    w = [float(x) / sum(weights) for x in weights]
+    w = _normalised(weights, len(paths), "checkpoint")
     states = [model.state_dict() for model, _, _ in loaded]
     mean = {}
     for key, first in states[0].items():
@@ -95,11 +100,7 @@ def average_exported(paths: list[str | Path], out: str | Path, weights: list[flo
             tuple(init[k].dims) == tuple(inits[0][k].dims) for k in init)
         if not same:
             raise TlrError(f"{p}: its graph differs from {paths[0]}'s; only models of one architecture can be averaged")
-    if weights is None:
-        weights = [1.0] * len(paths)
-    if len(weights) != len(paths) or any(w < 0 for w in weights) or sum(weights) <= 0:
-        raise TlrError(f"--weights: one non-negative weight per model, not all 0; got {weights}")
-    w = [float(x) / sum(weights) for x in weights]
+    w = _normalised(weights, len(paths), "model")
     result = protos[0]
     for t in result.graph.initializer:
         first = numpy_helper.to_array(t)
