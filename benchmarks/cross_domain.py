@@ -65,10 +65,12 @@ def main() -> None:
     ap.add_argument("--score-threshold", type=float, default=None, help="operating point (default: the model's)")
     ap.add_argument("--pyramid", type=float, nargs="*", default=None,
                     help="further whole-frame scales (default: the model's detect.pyramid; none: --pyramid)")
+    ap.add_argument("--verifier", default="auto",
+                    help="auto (the shipped verifier with the shipped detector) | none | an ONNX file")
     args = ap.parse_args()
     if not DATA.is_dir():
         sys.exit(f"error: {DATA} not found (the shared data sets)")
-    det = DetectorRuntime(args.model, threads=args.threads, pyramid=args.pyramid)
+    det = DetectorRuntime(args.model, threads=args.threads, pyramid=args.pyramid, verifier=args.verifier)
     thr = det.score_threshold if args.score_threshold is None else args.score_threshold
     rows = []
     for name, labels, split, kind in SETS:
@@ -97,7 +99,8 @@ def main() -> None:
     summary = {"in_domain_val_f1": pooled_f1("in-domain val"), "never_seen_f1": pooled_f1("never seen")}
     summary["domain_gap"] = summary["in_domain_val_f1"] - summary["never_seen_f1"]
     summary["never_seen_best_threshold"] = chosen
-    out = {"model": str(args.model), "pyramid": list(det.pyramid), "machine": describe(), "date": time.strftime("%Y-%m-%d"),
+    verifier = str(det.verifier.path) if det.verifier else None
+    out = {"model": str(args.model), "pyramid": list(det.pyramid), "verifier": verifier, "machine": describe(), "date": time.strftime("%Y-%m-%d"),
            "score_threshold": thr, "command": "python benchmarks/cross_domain.py " + " ".join(sys.argv[1:]),
            "sets": rows, "summary": summary}
     res = ROOT / "benchmarks" / "results"
@@ -105,7 +108,9 @@ def main() -> None:
     (res / f"cross_domain_{args.name}.json").write_text(json.dumps(out, indent=1))
     lines = [f"# Cross-domain detection: `{Path(args.model).name}` ({args.name})", "",
              f"Machine: {describe()}; {out['date']}", f"Command: `{out['command']}`",
-             f"Operating point: score >= {thr:.2f}; IoU >= 0.5; pyramid: {list(det.pyramid) or 'none'}", "",
+             f"Operating point: score >= {thr:.2f}; IoU >= 0.5; pyramid: {list(det.pyramid) or 'none'}; verifier: "
+             f"{Path(verifier).name if verifier else 'none'}" + (" (scores are the fused sqrt(detector x verifier))"
+                                                                if verifier else ""), "",
              "| set | kind | images | lights | P | R | F1 | AP50 | state acc. | R < 16 px | R 16-32 | R > 32 | best F1 (threshold) |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     fmt = lambda v: "-" if v is None else f"{v:.3f}"

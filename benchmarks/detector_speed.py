@@ -50,6 +50,8 @@ def main() -> None:
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--repeat", type=int, default=50)
     ap.add_argument("--pyramid", type=float, nargs="+", help="also time OpenVINO bf16 with these pyramid scales")
+    ap.add_argument("--verifier", action="store_true",
+                    help="also time OpenVINO fp32 and bf16 with the model's pyramid, without and with the shipped verifier")
     ap.add_argument("--name", default="", help="results file suffix (detector_speed_NAME.md)")
     args = ap.parse_args()
     x = frame()
@@ -63,11 +65,14 @@ def main() -> None:
                                     ("OpenVINO INT8", args.int8, "openvino-fp32")):
             if not Path(path).exists():
                 continue
-            variants = [(name, ())]
+            variants = [(name, (), "none")]
             if args.pyramid and name == "OpenVINO bf16":
-                variants.append((f"OpenVINO bf16 + pyramid {' '.join(map(str, args.pyramid))}", tuple(args.pyramid)))
-            for label, pyramid in variants:
-                det = DetectorRuntime(path, backend=backend, threads=threads, pyramid=pyramid)
+                variants.append((f"OpenVINO bf16 + pyramid {' '.join(map(str, args.pyramid))}", tuple(args.pyramid), "none"))
+            if args.verifier and name.startswith("OpenVINO") and path == args.model:
+                variants += [(f"{name} + the model's pyramid", None, "none"),
+                             (f"{name} + the model's pyramid + verifier", None, "auto")]
+            for label, pyramid, verifier in variants:
+                det = DetectorRuntime(path, backend=backend, threads=threads, pyramid=pyramid, verifier=verifier)
                 r = timeit(det, x, 5, args.repeat)
                 rows.append({"backend": label, "resolved": det.backend, "threads": threads, **r})
                 print(f"{label:20s} threads {threads}: {r['median_ms']:.1f} ms ({r['fps']:.0f} FPS)", flush=True)
@@ -89,7 +94,7 @@ def main() -> None:
             r = timeit(bf16, x, 3, max(10, args.repeat // 3))
             rows.append({"backend": "PyTorch eager bf16 (autocast, channels_last)", "threads": threads, **r})
             print(f"PyTorch eager bf16   threads {threads}: {r['median_ms']:.1f} ms", flush=True)
-    meta = DetectorRuntime(args.model, backend="onnxruntime").meta
+    meta = DetectorRuntime(args.model, backend="onnxruntime", verifier="none").meta
     lines = ["# Detector latency at 1280x720 input", "", f"Machine: {describe()}",
              f"Model: `{Path(args.model).name}`, network input {meta['tlr_input_size'][0]}x{meta['tlr_input_size'][1]}, "
              f"width {meta['tlr_config']['model']['width']}, variant {meta['tlr_config']['model']['variant']}",

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from tlr.classifier.config import ClassifierExperiment
+from tlr.classifier.config import ClassifierExperiment, VerifierExperiment
 from tlr.config import load_config
 from tlr.detector.config import DetectorExperiment
 
@@ -14,7 +14,8 @@ CONFIGS = sorted((Path(__file__).resolve().parents[1] / "configs").glob("*.yaml"
 
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)
 def test_config_loads(path):
-    schema = ClassifierExperiment if path.name.startswith("classifier") else DetectorExperiment
+    schema = (ClassifierExperiment if path.name.startswith("classifier") else
+              VerifierExperiment if path.name.startswith("verifier") else DetectorExperiment)
     exp = load_config(path, schema)
     if schema is DetectorExperiment:
         exp.model.resolved()

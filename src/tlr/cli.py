@@ -141,6 +141,9 @@ def _runtime_args(q) -> None:
     from tlr.pipeline.config import BACKENDS
 
     q.add_argument("--model", metavar="ONNX", help="detector model (default: the shipped one)")
+    q.add_argument("--verifier", default="auto", metavar="auto|none|ONNX",
+                   help="a second look at each detection (default auto: the shipped verifier with the shipped "
+                        "detector, none with another model)")
     q.add_argument("--backend", default="auto", choices=BACKENDS,
                    help="inference runtime (default auto: OpenVINO, bf16 where the CPU has it, else ONNX Runtime)")
     q.add_argument("--threads", type=_positive_int, default=2, help="inference threads (default 2)")
@@ -316,6 +319,31 @@ def cmd_train_classifier(args) -> int:
     return 0
 
 
+def _args_train_verifier(q) -> None:
+    q.add_argument("--config", required=True, help="experiment YAML (see configs/verifier.yaml)")
+    q.add_argument("--out", help="override train.out (checkpoint, log)")
+    q.add_argument("--max-steps", type=int, help="stop after this many steps (smoke tests)")
+    q.add_argument("--export", help="also export the ONNX model here, with its card (val P/R/F1 with and without it)")
+
+
+def cmd_train_verifier(args) -> int:
+    from tlr.classifier.config import VerifierExperiment
+
+    exp = _experiment(args, VerifierExperiment)
+    try:
+        from tlr.classifier.verifier_train import export_onnx, train, write_card
+    except ImportError as e:
+        raise _needs_torch(e) from None
+    ck = train(exp, max_steps=args.max_steps)
+    print(f"checkpoint: {ck}")
+    if args.export:
+        report = export_onnx(ck, args.export)
+        print(f"wrote {args.export} (ONNX vs PyTorch max abs diff {report['max_abs_diff']:.2e})")
+        card = write_card(args.export, exp, args.config)
+        print(f"wrote {card}")
+    return 0
+
+
 def _args_export(q) -> None:
     q.add_argument("checkpoint", help="a training checkpoint (.pt), or an exported .onnx to re-set its "
                    "operating point / pyramid without touching its weights")
@@ -415,7 +443,8 @@ def cmd_detect(args) -> int:
     from tlr.viz import draw_boxes
 
     images = _images_of(Path(args.input))
-    det = DetectorRuntime(args.model, backend=args.backend, threads=args.threads, score_threshold=args.score)
+    det = DetectorRuntime(args.model, backend=args.backend, threads=args.threads, score_threshold=args.score,
+                          verifier=args.verifier)
     out = Path(args.out)
     records = []
     progress = _Progress("detecting")
@@ -454,7 +483,7 @@ def cmd_mine(args) -> int:
         samples += filter_split(read_dataset(path), args.split)
     if not samples:
         raise TlrError("no images in " + ", ".join(args.labels) + (f" with split {args.split!r}" if args.split else ""))
-    det = DetectorRuntime(args.model, backend=args.backend, threads=args.threads)
+    det = DetectorRuntime(args.model, backend=args.backend, threads=args.threads, verifier=args.verifier)
     result = mine(lambda f: det(f, score_threshold=args.score), samples, min_score=args.score,
                   progress=_Progress("mining"))
     result.update({"model": str(det.path), "labels": list(args.labels), "split": args.split})
@@ -484,7 +513,7 @@ def cmd_eval_detection(args) -> int:
         samples += filter_split(read_dataset(extra), args.split)
     if not samples:
         raise TlrError(f"no images in {args.labels}" + (f" with split {args.split!r}" if args.split else ""))
-    det = DetectorRuntime(args.model, backend=args.backend, threads=args.threads)
+    det = DetectorRuntime(args.model, backend=args.backend, threads=args.threads, verifier=args.verifier)
     threshold = det.score_threshold if args.score is None else args.score
     result = evaluate_detector(lambda f: det(f, score_threshold=0.01), samples, score_threshold=threshold,
                                progress=_Progress("evaluating"))
@@ -886,6 +915,8 @@ COMMANDS = [
     ("sub", "synth", "generate synthetic traffic-light frames with ground truth", _args_synth, cmd_synth),
     ("sub", "train", "train the detector (needs the [train] extra)", _args_train, cmd_train),
     ("sub", "train-classifier", "train the state classifier on light crops (needs the [train] extra)", _args_train_classifier, cmd_train_classifier),
+    ("sub", "train-verifier", "train the light verifier, a second look at each detection (needs the [train] extra)",
+     _args_train_verifier, cmd_train_verifier),
     ("sub", "export", "checkpoint -> ONNX with metadata (needs the [train] extra)", _args_export, cmd_export),
     ("sub", "average", "mean of the weights of checkpoints fine-tuned from one start (needs the [train] extra)", _args_average, cmd_average),
     ("sub", "detect", "detect lights in an image or a folder of images", _args_detect, cmd_detect),

@@ -62,3 +62,35 @@ class ClassifierExperiment:
                                        # "get ready"); else it is learnt as red
     data: ClassifierData = field(default_factory=ClassifierData)
     train: ClassifierTrainConfig = field(default_factory=ClassifierTrainConfig)
+
+
+@dataclass(frozen=True)
+class VerifierNegatives:
+    """Where the verifier's background crops come from: a detector's detections on the training
+    images that match no labelled or don't-care box (``tlr.detector.negatives.false_positives``):
+    what that detector is fooled by, at the scales where it is."""
+
+    detector: str | None = None        # ONNX file; None = the shipped detector
+    score_threshold: float = 0.15      # mine detections at this score or more (the candidates the verifier will see)
+    share: float = 0.5                 # share of each batch drawn from them
+
+    def validate(self) -> None:
+        if not 0 < self.score_threshold < 1:
+            raise TlrError(f"negatives.score_threshold must be in (0, 1), got {self.score_threshold}")
+        if not 0 < self.share < 1:
+            raise TlrError(f"negatives.share must be in (0, 1), got {self.share}")
+
+
+@dataclass(frozen=True)
+class VerifierExperiment:
+    """The light verifier (``tlr train-verifier``): the classifier's network with two classes,
+    background and light, on the same crops, trained on labelled lights against a detector's own
+    false positives. ``operating_point`` is the threshold on the fused score
+    ``sqrt(detector score x verifier probability)`` written into the model (chosen on the
+    never-seen set's sweep: docs/detector.md)."""
+
+    width: int = 16
+    operating_point: float = 0.6
+    data: ClassifierData = field(default_factory=ClassifierData)
+    negatives: VerifierNegatives = field(default_factory=VerifierNegatives)
+    train: ClassifierTrainConfig = field(default_factory=ClassifierTrainConfig)

@@ -18,23 +18,29 @@ DEFAULT_CLASSIFIER = Path(__file__).resolve().parent.parent / "models" / "classi
 FORMAT = "tlr-classifier-1"
 
 
-class StateClassifier:
-    """``backend``: ``auto`` (OpenVINO if importable, else ONNX Runtime), ``openvino``,
-    ``openvino-fp32`` or ``onnxruntime``."""
+class CropModel:
+    """A small network on square crops of boxes, opened without torch: OpenVINO where it is
+    installed (bf16 where the CPU has it, a dynamic batch), else ONNX Runtime. ``backend``:
+    ``auto`` (OpenVINO if importable, else ONNX Runtime), ``openvino``, ``openvino-fp32`` or
+    ``onnxruntime``. Subclasses name their file format and default model."""
+
+    FORMAT = ""
+    WHAT = ""
+    EXPORT_COMMAND = ""
+    DEFAULT: Path
 
     def __init__(self, model: str | Path | None = None, *, backend: str = "auto", threads: int = 1):
-        path = Path(model) if model else DEFAULT_CLASSIFIER
+        path = Path(model) if model else self.DEFAULT
         if not path.is_file():
-            raise TlrError(f"classifier model not found: {path}")
+            raise TlrError(f"{self.WHAT.removeprefix('a tlr ')} model not found: {path}")
         if backend not in ("auto", "openvino", "openvino-fp32", "onnxruntime"):
-            raise TlrError(f"classifier backend must be auto, openvino, openvino-fp32 or onnxruntime, got {backend!r}")
-        meta, sess = read_tlr_onnx(path, FORMAT, "a tlr state classifier", "tlr train-classifier --export", threads)
-        self.path = path
+            raise TlrError(f"{self.WHAT.removeprefix('a tlr ')} backend must be auto, openvino, openvino-fp32 or "
+                           f"onnxruntime, got {backend!r}")
+        meta, sess = read_tlr_onnx(path, self.FORMAT, self.WHAT, self.EXPORT_COMMAND, threads)
+        self.path, self.meta = path, meta
         self.size = int(meta["tlr_input_size"])
         self.context = float(meta["tlr_context"])
         self.class_names = list(meta["tlr_class_names"])
-        #: whether the model tells red+amber (class 4) from red alone
-        self.red_yellow = self.class_names[4:5] == ["red_yellow"]
         self._run = lambda x: sess.run(None, {"crops": x})[0]
         self.backend = "onnxruntime"
         if backend != "onnxruntime":
@@ -53,11 +59,6 @@ class StateClassifier:
                 self._run = lambda x: request.infer({0: x})[0]
                 self.backend = backend if backend != "auto" else "openvino"
 
-    @classmethod
-    def from_config(cls, run) -> "StateClassifier | None":
-        """The classifier a pipeline config (``PipelineConfig.classifier``) asks for, or None."""
-        return cls(run.model, backend=run.backend) if run.enabled else None
-
     def crops(self, frame: np.ndarray, boxes: np.ndarray) -> np.ndarray:
         """(N, S, S, 3) BGR uint8 crops of ``boxes`` (xyxy) in ``frame`` (BGR, or grey: converted)."""
         if frame.ndim == 2 or frame.shape[2] == 1:
@@ -71,6 +72,23 @@ class StateClassifier:
         logits = np.asarray(self._run(network_input(crops_bgr)), np.float32)
         e = np.exp(logits - logits.max(1, keepdims=True))
         return (e / e.sum(1, keepdims=True)).astype(np.float32)
+
+
+class StateClassifier(CropModel):
+    FORMAT = FORMAT
+    WHAT = "a tlr state classifier"
+    EXPORT_COMMAND = "tlr train-classifier --export"
+    DEFAULT = DEFAULT_CLASSIFIER
+
+    def __init__(self, model: str | Path | None = None, *, backend: str = "auto", threads: int = 1):
+        super().__init__(model, backend=backend, threads=threads)
+        #: whether the model tells red+amber (class 4) from red alone
+        self.red_yellow = self.class_names[4:5] == ["red_yellow"]
+
+    @classmethod
+    def from_config(cls, run) -> "StateClassifier | None":
+        """The classifier a pipeline config (``PipelineConfig.classifier``) asks for, or None."""
+        return cls(run.model, backend=run.backend) if run.enabled else None
 
     @staticmethod
     def _split(full: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:

@@ -35,11 +35,17 @@ class DetectorRuntime:
             at least ``pyramid_min_height`` network pixels tall there, i.e. the lights too large for
             the full-frame pass (an image pyramid with a size range per level, as in SNIP: a
             network sees each object at the scales it was trained on). Merged by one NMS.
+        verifier: a second look at each detection (``tlr.classifier.verifier``): ``"auto"`` (the
+            shipped verifier with the shipped detector, none with any other model: it was trained
+            on the shipped detector's false positives), ``"none"``, or a verifier ONNX file. With
+            one, ``score`` is the fused score and ``score_threshold`` applies to it (default: the
+            verifier's operating point); ``data`` keeps ``detector_score`` and ``light_prob``.
     """
 
     def __init__(self, model: str | Path | None = None, *, backend: str = "auto", threads: int = 1,
                  score_threshold: float | None = None, nms_iou: float | None = None, max_detections: int | None = None,
-                 pyramid: tuple[float, ...] | None = None, pyramid_min_height: float | None = None):
+                 pyramid: tuple[float, ...] | None = None, pyramid_min_height: float | None = None,
+                 verifier: str | Path | None = "auto"):
         path = Path(model) if model else DEFAULT_MODEL
         if not path.is_file():
             raise TlrError(f"model file not found: {path}")
@@ -57,7 +63,12 @@ class DetectorRuntime:
         self.strides = tuple(meta["tlr_strides"])
         self.class_names = meta["tlr_class_names"]
         detect = meta["tlr_config"].get("detect", {})
-        self.score_threshold = detect.get("score_threshold", 0.35) if score_threshold is None else score_threshold
+        self.verifier = _open_verifier(verifier, path, backend)
+        #: the model's own operating point: windows around tracked lights (``detect_rois``) use it,
+        #: as they are not verified
+        self.detector_threshold = detect.get("score_threshold", 0.35)
+        default_thr = self.verifier.operating_point if self.verifier else self.detector_threshold
+        self.score_threshold = default_thr if score_threshold is None else score_threshold
         self.nms_iou = detect.get("nms_iou", 0.45) if nms_iou is None else nms_iou
         self.max_detections = detect.get("max_detections", 100) if max_detections is None else max_detections
         self.backend = self._open(path, backend, threads, ort_sess)
@@ -139,8 +150,24 @@ class DetectorRuntime:
         return self._run(x), lb
 
     def __call__(self, frame: np.ndarray, score_threshold: float | None = None) -> Detections:
-        outs, lb = self.raw(frame)
         thr = self.score_threshold if score_threshold is None else score_threshold
+        if self.verifier is None:
+            return self.detect_only(frame, thr)
+        from tlr.classifier.verifier import candidate_threshold, fuse
+
+        dets = self.detect_only(frame, candidate_threshold(thr))
+        if not len(dets):
+            return dets
+        prob = self.verifier(frame, dets.xyxy)
+        fused = fuse(dets.score, prob)
+        dets.data["detector_score"], dets.data["light_prob"] = dets.score, prob
+        dets.score = fused
+        order = np.argsort(-fused, kind="stable")
+        return dets[order[fused[order] >= thr]]
+
+    def detect_only(self, frame: np.ndarray, thr: float) -> Detections:
+        """The detector's own boxes at score ``thr`` (no verifier)."""
+        outs, lb = self.raw(frame)
         if not self.pyramid:
             return postprocess(outs, self.strides, lb, score_threshold=thr, nms_iou=self.nms_iou,
                                max_detections=self.max_detections)
@@ -210,7 +237,8 @@ class DetectorRuntime:
             win = Window((x1 + x2 - side) / 2, (y1 + y2 - side) / 2, net / side, W, H)
             windows.append(win)
             groups.setdefault(net, []).append((k, win.apply(frame, net)))
-        thr = self.score_threshold if score_threshold is None else score_threshold
+        thr = ((self.detector_threshold if self.verifier else self.score_threshold) if score_threshold is None
+               else score_threshold)
         found: list[Detections | None] = [None] * len(boxes)
         for net, items in groups.items():
             outs = self._infer_windows(np.stack([c for _, c in items]), net)
@@ -228,3 +256,16 @@ class DetectorRuntime:
             res = request.infer({0: batch})
             return [res[o] for o in outputs]
         return self._sess.run(None, {"image": cv2.dnn.blobFromImages(list(batch), 1.0 / 255.0, swapRB=True)})
+
+
+def _open_verifier(verifier, model_path: Path, backend: str):
+    """The ``LightVerifier`` that ``verifier`` names for the detector at ``model_path``, or None."""
+    if verifier is None or verifier == "none":
+        return None
+    from tlr.classifier.verifier import DEFAULT_VERIFIER, LightVerifier
+
+    if verifier == "auto":
+        if model_path.resolve() != DEFAULT_MODEL.resolve() or not DEFAULT_VERIFIER.is_file():
+            return None
+        verifier = DEFAULT_VERIFIER
+    return LightVerifier(verifier, backend=backend)

@@ -27,6 +27,9 @@ class DetectorRunConfig:
     threads: int = 1                  # inference threads (the tracker keeps the other core)
     score_threshold: float | None = None   # None = the model's operating point
     pyramid: tuple[float, ...] | None = None   # further whole-frame scales for large lights; None = the model's
+    verifier: str = "auto"            # a second look at each detection (tlr.classifier.verifier): auto (the shipped
+                                      # verifier with the shipped detector) | none | an ONNX file; with one,
+                                      # score_threshold applies to the fused score
 
     def validate(self) -> None:
         require(self, backend=BACKENDS, threads=">=1", score_threshold="0..1")

@@ -1,0 +1,60 @@
+"""The light verifier: a second look at each detection, on a crop of it at one fixed size.
+
+The detector scores a box from features at the scale the box has in the frame, and its training
+images hold few lights over about 120 px, so on a new camera large, plain heads come out at
+0.3-0.5 while specks on the sky and framed pictures on walls come out at 0.5-0.7 (looked at on
+``indonesia``). The verifier sees every candidate resized to the same 32x32 crop (with the
+context around it), where a 200 px head and a 20 px head look alike: the scale gap is gone by
+construction, as in a two-stage detector's per-box head. It is the state classifier's network
+with two classes (background, light), trained on the labelled lights of the training sets
+against that detector's own false positives on them (``tlr train-verifier``).
+
+The two opinions are fused as the geometric mean ``sqrt(detector score x light probability)``:
+a box must satisfy both, and either can be confident enough to carry a doubtful other. With the
+fused threshold ``t``, a candidate needs a detector score of at least ``t**2``, so the detector
+runs at that threshold and nothing the fusion could keep is lost.
+
+``LightVerifier(model)(frame, boxes) -> (N,)`` probabilities of a light; no torch.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from tlr.classifier.runtime import CropModel
+from tlr.errors import TlrError
+
+DEFAULT_VERIFIER = Path(__file__).resolve().parent.parent / "models" / "verifier.onnx"
+VERIFIER_FORMAT = "tlr-verifier-1"
+#: the lowest detector score sent to the verifier (a fused threshold under 0.22 would need less;
+#: nobody operates there, and evaluation's sweeps and AP start from it)
+MIN_CANDIDATE_SCORE = 0.05
+
+
+class LightVerifier(CropModel):
+    FORMAT = VERIFIER_FORMAT
+    WHAT = "a tlr light verifier"
+    EXPORT_COMMAND = "tlr train-verifier --export"
+    DEFAULT = DEFAULT_VERIFIER
+
+    def __init__(self, model: str | Path | None = None, *, backend: str = "auto", threads: int = 1):
+        super().__init__(model, backend=backend, threads=threads)
+        if self.class_names != ["background", "light"]:
+            raise TlrError(f"{self.path}: verifier classes {self.class_names}, expected ['background', 'light']")
+        #: the fused score's threshold the model was shipped with
+        self.operating_point = float(self.meta["tlr_operating_point"])
+
+    def __call__(self, frame: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+        return self.full_of_crops(self.crops(frame, boxes))[:, 1]
+
+
+def fuse(detector_score: np.ndarray, light_prob: np.ndarray) -> np.ndarray:
+    """The fused score: the geometric mean of the detector's score and the verifier's probability."""
+    return np.sqrt(np.asarray(detector_score, np.float32) * np.asarray(light_prob, np.float32))
+
+
+def candidate_threshold(fused_threshold: float) -> float:
+    """The detector score a box needs for its fused score to reach ``fused_threshold``."""
+    return max(MIN_CANDIDATE_SCORE, fused_threshold ** 2)

@@ -1,0 +1,241 @@
+"""``tlr train-verifier``: train the light verifier (``tlr.classifier.verifier``), export it to
+ONNX with its operating point, and write its card.
+
+Lights: the labelled boxes of the training sets, cut out and augmented exactly as for the state
+classifier (``tlr.classifier.train``: jitter, shrinking, brightness, contrast, noise, blur,
+flips). Background: the detector's own detections on the same images that match no labelled or
+don't-care box (``tlr.detector.negatives``), cut out the same way but never shrunk (a false
+positive is at the size where it fooled the detector). Those include real lights that the labels
+left out (DTLD boxes only unoccluded vehicle heads); the verifier learns the labels' definition
+of a light, as the detector does.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+import time
+from dataclasses import asdict, replace
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from tlr import __version__
+from tlr.classifier.config import VerifierExperiment
+from tlr.classifier.crops import network_input
+from tlr.classifier.model import StateNet
+from tlr.classifier.train import Patches, _patch, collect_crop_folder, collect_patches, concat, sampling_weights, \
+    training_view
+from tlr.classifier.verifier import VERIFIER_FORMAT, LightVerifier
+from tlr.datasets import filter_split, read_dataset
+from tlr.errors import TlrError
+from tlr.io.files import atomic_path, read_image
+from tlr.io.models import load_weights, read_checkpoint
+
+log = logging.getLogger(__name__)
+CLASS_NAMES = ("background", "light")
+
+
+def _detector(exp: VerifierExperiment):
+    from tlr.detector.runtime import DetectorRuntime
+
+    return DetectorRuntime(exp.negatives.detector, threads=exp.train.threads, verifier="none")
+
+
+def mined_patches(det, samples, score_threshold: float, real: bool) -> Patches:
+    """Background patches: ``det``'s detections at ``score_threshold`` or more on ``samples``
+    that match no labelled or don't-care box."""
+    from tlr.detector.negatives import false_positives
+
+    images, boxes = [], []
+    for s in samples:
+        frame = read_image(s.image)
+        d = det(frame, score_threshold=score_threshold)
+        if not len(d):
+            continue
+        xyxy = d.xyxy * (s.width / frame.shape[1]) if frame.shape[1] != s.width else d.xyxy
+        for b in xyxy[false_positives(xyxy, np.concatenate([s.boxes, s.dontcare]))]:
+            p, pb = _patch(frame, b * (frame.shape[1] / s.width), cv2.BORDER_CONSTANT)
+            images.append(p); boxes.append(pb)
+    boxes = np.asarray(boxes, np.float32).reshape(-1, 4)
+    return Patches(images, boxes, np.zeros(len(images), np.int64),
+                   np.maximum(boxes[:, 2] - boxes[:, 0], boxes[:, 3] - boxes[:, 1]), np.full(len(images), real))
+
+
+def prepare(exp: VerifierExperiment, out: Path) -> tuple[Patches, Patches]:
+    """(lights, background) patches; the lights keep their state classes as labels (for
+    balanced sampling), the background's labels are 0."""
+    from tlr.synth.generator import SynthConfig, write_synth
+
+    d, det = exp.data, _detector(exp)
+    lights, background = [], []
+    sets = [(filter_split(read_dataset(p), d.split), True) for p in d.labels]
+    if d.synth_stills:
+        folder = out / f"synth_{d.synth_seed}_{d.synth_stills}"
+        if not (folder / "labels.csv").exists():
+            log.info("generating %d synthetic stills into %s", d.synth_stills, folder)
+            write_synth(SynthConfig(frames=d.synth_stills, seed=d.synth_seed, mode="stills"), folder)
+        sets.append((read_dataset(folder / "labels.csv"), False))
+    for samples, real in sets:
+        lights.append(collect_patches(samples, min_height=d.min_height, real=real))
+        background.append(mined_patches(det, samples, exp.negatives.score_threshold, real))
+        log.info("%d lights, %d mined background boxes", len(lights[-1]), len(background[-1]))
+    for folder in d.crop_folders:
+        lights.append(collect_crop_folder(folder))
+    pos = concat(lights)   # labels: their states (sampling is balanced by state); all are lights
+    neg = [b for b in background if len(b)]
+    if not neg:
+        raise TlrError("the detector made no false positives on the training images at "
+                       f"negatives.score_threshold {exp.negatives.score_threshold}: nothing to verify against")
+    return pos, concat(neg)
+
+
+def train(exp: VerifierExperiment, *, max_steps: int | None = None) -> Path:
+    """Train; write ``OUT/verifier.pt`` (weights + config) and ``OUT/log.jsonl``; return the checkpoint."""
+    exp.data.validate()
+    exp.negatives.validate()
+    if not 0 < exp.operating_point < 1:
+        raise TlrError(f"operating_point must be in (0, 1), got {exp.operating_point}")
+    t = exp.train
+    out = Path(t.out)
+    out.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(t.seed)
+    torch.set_num_threads(t.threads)
+    pos, neg = prepare(exp, out)
+    log.info("%d lights (%d real), %d background boxes (%d real)", len(pos), int(pos.real.sum()), len(neg),
+             int(neg.real.sum()))
+    # lights: states and real/synthetic balanced as for the classifier; background: real and
+    # synthetic in the same shares, uniform within each
+    wp = sampling_weights(pos, exp.data.real_share)
+    wn = sampling_weights(neg, exp.data.real_share)
+    flat = replace(exp.data, shrink_prob=0.0)
+    views = (replace_data(exp, exp.data), replace_data(exp, flat))
+    model = StateNet(exp.width, len(CLASS_NAMES)).to(memory_format=torch.channels_last)
+    opt = torch.optim.AdamW(model.parameters(), lr=t.lr, weight_decay=t.weight_decay)
+    total = t.epochs * t.steps_per_epoch if max_steps is None else min(max_steps, t.epochs * t.steps_per_epoch)
+    n_neg = max(1, min(t.batch_size - 1, int(round(t.batch_size * exp.negatives.share))))
+    rng = np.random.default_rng(t.seed)
+    start = time.time()
+    with open(out / "log.jsonl", "w") as logf:
+        for step in range(total):
+            lr = t.lr * 0.5 * (1 + math.cos(math.pi * step / max(1, total)))
+            for g in opt.param_groups:
+                g["lr"] = lr
+            ip = rng.choice(len(pos), t.batch_size - n_neg, p=wp)
+            ineg = rng.choice(len(neg), n_neg, p=wn)
+            x = np.stack([training_view(pos, int(i), views[0], rng) for i in ip] +
+                         [training_view(neg, int(i), views[1], rng) for i in ineg])
+            y = torch.tensor([1] * len(ip) + [0] * n_neg)
+            model.train()
+            loss = F.cross_entropy(model(torch.from_numpy(network_input(x)).contiguous(memory_format=torch.channels_last)),
+                                   y, label_smoothing=0.05)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            if step % 50 == 0 or step == total - 1:
+                logf.write(json.dumps({"step": step, "loss": float(loss.detach()), "lr": lr,
+                                       "s": round(time.time() - start, 1)}) + "\n")
+                logf.flush()
+                log.info("step %d/%d loss %.4f", step, total, float(loss.detach()))
+    path = out / "verifier.pt"
+    with atomic_path(path) as tmp:
+        torch.save({"model": model.state_dict(), "config": asdict(exp), "steps": total,
+                    "train_boxes": {"light": len(pos), "background": len(neg),
+                                    "light_real": int(pos.real.sum()), "background_real": int(neg.real.sum())},
+                    "detector": _detector_id(exp), "code_version": __version__}, tmp)
+    return path
+
+
+def replace_data(exp: VerifierExperiment, data):
+    """A ClassifierExperiment-shaped view for ``training_view`` (it reads ``exp.data``)."""
+    from tlr.classifier.config import ClassifierExperiment
+
+    return ClassifierExperiment(width=exp.width, data=data)
+
+
+def _detector_id(exp: VerifierExperiment) -> dict:
+    from tlr.detector.runtime import DEFAULT_MODEL
+
+    path = Path(exp.negatives.detector) if exp.negatives.detector else DEFAULT_MODEL
+    return {"file": path.name, "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+
+
+def load_checkpoint(path: str | Path) -> tuple[StateNet, VerifierExperiment, dict]:
+    ck, exp = read_checkpoint(path, VerifierExperiment, "a tlr verifier")
+    return load_weights(StateNet(exp.width, len(CLASS_NAMES)), ck["model"], path), exp, ck
+
+
+def export_onnx(checkpoint: str | Path, out: str | Path) -> dict:
+    """ONNX with a dynamic batch axis and metadata (``tlr_format``, ``tlr_input_size``,
+    ``tlr_context``, ``tlr_class_names``, ``tlr_operating_point``, ``tlr_detector``,
+    ``tlr_config``), checked against PyTorch."""
+    import onnx
+    import onnxruntime as ort
+
+    model, exp, ck = load_checkpoint(checkpoint)
+    model.eval()
+    s = exp.data.size
+    x = torch.rand(5, 3, s, s)
+    with atomic_path(out) as tmp:
+        torch.onnx.export(model, x, str(tmp), input_names=["crops"], output_names=["logits"],
+                          dynamic_axes={"crops": {0: "n"}, "logits": {0: "n"}}, opset_version=17, dynamo=False)
+        m = onnx.load(str(tmp))
+        meta = {"tlr_format": VERIFIER_FORMAT, "tlr_input_size": s, "tlr_context": exp.data.context,
+                "tlr_class_names": list(CLASS_NAMES), "tlr_operating_point": exp.operating_point,
+                "tlr_detector": ck["detector"], "tlr_train_boxes": ck["train_boxes"], "tlr_config": asdict(exp),
+                "tlr_code_version": __version__}
+        for k, v in meta.items():
+            m.metadata_props.append(onnx.StringStringEntryProto(key=k, value=json.dumps(v)))
+        onnx.save(m, str(tmp))
+        sess = ort.InferenceSession(str(tmp), providers=["CPUExecutionProvider"])
+        with torch.no_grad():
+            ref = model(x).numpy()
+        diff = float(np.abs(sess.run(None, {"crops": x.numpy()})[0] - ref).max())
+        if diff > 1e-3:
+            raise TlrError(f"exported verifier differs from PyTorch by {diff:.2e}")
+    return {"max_abs_diff": diff}
+
+
+def write_card(model_path: str | Path, exp: VerifierExperiment, config_path: str | Path) -> Path:
+    """``<model>.md`` beside the model: command, data, and the detector's precision, recall and
+    F1 on the val sets with and without the verifier, each at its own operating point."""
+    from tlr.detector.runtime import DetectorRuntime
+    from tlr.eval.detection import evaluate_detector
+
+    model_path = Path(model_path)
+    meta = LightVerifier(model_path).meta
+    alone = DetectorRuntime(exp.negatives.detector, threads=exp.train.threads, verifier="none")
+    both = DetectorRuntime(exp.negatives.detector, threads=exp.train.threads, verifier=model_path)
+    lines = [f"# Light verifier `{model_path.name}`", "",
+             f"Command: `tlr train-verifier --config {config_path} --export {model_path}`", "",
+             f"The state classifier's network ({sum(p.numel() for p in StateNet(exp.width, 2).parameters()):,} "
+             f"parameters) with two classes, on {exp.data.size}x{exp.data.size} crops ({exp.data.context}x the box's "
+             f"longer side); {model_path.stat().st_size / 1e6:.2f} MB. Fused score sqrt(detector score x light "
+             f"probability), operating point {exp.operating_point} (chosen on the never-seen set: docs/detector.md).", "",
+             f"Trained on {meta['tlr_train_boxes']['light']} lights ({meta['tlr_train_boxes']['light_real']} real) and "
+             f"{meta['tlr_train_boxes']['background']} background boxes ({meta['tlr_train_boxes']['background_real']} "
+             f"real): the false positives at score >= {exp.negatives.score_threshold} of `{meta['tlr_detector']['file']}` "
+             f"(sha256 {meta['tlr_detector']['sha256'][:12]}) on {', '.join(exp.data.labels) or 'no real set'} "
+             f"(split {exp.data.split}) and {exp.data.synth_stills} synthetic stills.", "",
+             "| set | detector alone P / R / F1 (at its threshold) | with the verifier P / R / F1 |", "|---|---|---|"]
+    results = {}
+    for path in exp.train.val_labels:
+        samples = filter_split(read_dataset(path), exp.train.val_split)
+        a = evaluate_detector(lambda f: alone(f, score_threshold=0.01), samples, score_threshold=alone.score_threshold)
+        b = evaluate_detector(lambda f: both(f, score_threshold=0.01), samples, score_threshold=both.score_threshold)
+        results[str(path)] = {"detector": a, "verified": b}
+        lines.append(f"| {path} ({exp.train.val_split}) | {a['precision']:.3f} / {a['recall']:.3f} / {a['f1']:.3f} "
+                     f"({alone.score_threshold}) | {b['precision']:.3f} / {b['recall']:.3f} / {b['f1']:.3f} |")
+    card = model_path.with_suffix(".md")
+    with atomic_path(card) as tmp:
+        tmp.write_text("\n".join(lines) + "\n")
+    with atomic_path(model_path.with_suffix(".json")) as tmp:
+        tmp.write_text(json.dumps({k: {kk: {m: v[m] for m in ("tp", "fp", "fn", "precision", "recall", "f1")}
+                                       for kk, v in r.items()} for k, r in results.items()}, indent=1))
+    return card
+

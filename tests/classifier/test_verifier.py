@@ -1,0 +1,126 @@
+"""The light verifier: the fused score, the runtime's use of it, which verifier ``auto`` picks,
+refusals of wrong files, and ``tlr train-verifier`` end to end on a few synthetic stills."""
+
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from tlr.classifier.runtime import DEFAULT_CLASSIFIER
+from tlr.classifier.verifier import DEFAULT_VERIFIER, LightVerifier, candidate_threshold, fuse
+from tlr.detector.runtime import DEFAULT_MODEL, DetectorRuntime
+from tlr.errors import TlrError
+from tlr.synth.heads import HeadStyle, composite, render_head
+from tlr.types import LightState
+
+shipped = pytest.mark.skipif(not DEFAULT_VERIFIER.exists(), reason="no shipped verifier")
+
+
+def _street(n: int = 3) -> np.ndarray:
+    """A grey street with ``n`` clear heads of different sizes, for the shipped detector to find."""
+    frame = np.full((360, 640, 3), (170, 160, 150), np.float32)
+    for k in range(n):
+        composite(frame, render_head(HeadStyle(), (LightState.RED, LightState.GREEN, LightState.YELLOW)[k % 3],
+                                     30 + 12 * k), 120 + 180 * k, 150)
+    return np.clip(frame, 0, 255).astype(np.uint8)
+
+
+def test_the_fused_score_is_the_geometric_mean_and_the_candidates_can_reach_it():
+    assert fuse(np.array([0.36, 0.81]), np.array([1.0, 0.25])) == pytest.approx([0.6, 0.45])
+    assert candidate_threshold(0.6) == pytest.approx(0.36)     # a score of 1 from the verifier lifts 0.36 to 0.6
+    assert candidate_threshold(0.1) == 0.05                    # never below the floor
+
+
+class _Reject:
+    """A verifier that rejects the box at ``bad`` (x centre) and is sure of every other."""
+    operating_point = 0.6
+
+    def __init__(self, bad_x: float):
+        self.bad_x, self.calls = bad_x, []
+
+    def __call__(self, frame, boxes):
+        self.calls.append(len(boxes))
+        cx = (boxes[:, 0] + boxes[:, 2]) / 2
+        return np.where(np.abs(cx - self.bad_x) < 20, 0.01, 1.0).astype(np.float32)
+
+
+def test_the_runtime_keeps_what_both_accept_with_the_fused_score():
+    frame = _street()
+    alone = DetectorRuntime(threads=1, verifier="none")
+    base = alone(frame, score_threshold=0.36)
+    assert len(base) == 3, base.xyxy
+    middle = float(np.sort((base.xyxy[:, 0] + base.xyxy[:, 2]) / 2)[1])
+    det = DetectorRuntime(threads=1, verifier="none")
+    det.verifier = _Reject(bad_x=middle)
+    out = det(frame, score_threshold=0.6)
+    assert det.verifier.calls == [3]                           # every candidate at 0.6 ** 2 was looked at once
+    cx = (out.xyxy[:, 0] + out.xyxy[:, 2]) / 2
+    assert len(out) == 2 and not np.any(np.abs(cx - middle) < 20)
+    assert out.score == pytest.approx(np.sqrt(out.data["detector_score"] * out.data["light_prob"]))
+    assert np.all(np.diff(out.score) <= 0) and np.all(out.score >= 0.6)
+
+
+@shipped
+def test_auto_is_the_shipped_verifier_with_the_shipped_detector_only(tmp_path):
+    det = DetectorRuntime(threads=1)
+    assert isinstance(det.verifier, LightVerifier) and det.score_threshold == det.verifier.operating_point
+    copy = tmp_path / "mine.onnx"
+    shutil.copy(DEFAULT_MODEL, copy)
+    other = DetectorRuntime(copy, threads=1)                   # another model: its own operating point, no verifier
+    assert other.verifier is None and other.score_threshold == other.meta["tlr_config"]["detect"]["score_threshold"]
+    assert DetectorRuntime(threads=1, verifier="none").verifier is None
+    assert isinstance(DetectorRuntime(copy, threads=1, verifier=DEFAULT_VERIFIER).verifier, LightVerifier)
+
+
+@shipped
+def test_the_shipped_verifier_accepts_clear_heads_and_rejects_a_blank_wall():
+    frame = _street()
+    boxes = DetectorRuntime(threads=1, verifier="none")(frame).xyxy
+    v = LightVerifier()
+    assert len(boxes) == 3 and np.all(v(frame, boxes) > 0.5)
+    wall = np.full((200, 200, 3), 128, np.uint8)
+    assert float(v(wall, np.array([[90, 70, 110, 130]], np.float32))[0]) < 0.5
+
+
+def test_wrong_verifier_files_are_refused_in_one_line(tmp_path):
+    with pytest.raises(TlrError, match="light verifier model not found"):
+        DetectorRuntime(threads=1, verifier=tmp_path / "none.onnx")
+    if DEFAULT_CLASSIFIER.exists():
+        with pytest.raises(TlrError, match="not a tlr light verifier"):
+            DetectorRuntime(threads=1, verifier=DEFAULT_CLASSIFIER)
+    img = tmp_path / "street.png"
+    import cv2
+    cv2.imwrite(str(img), _street())
+    r = subprocess.run([sys.executable, "-m", "tlr.cli", "detect", str(img), "--out", str(tmp_path / "o"),
+                        "--verifier", str(DEFAULT_MODEL)], capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and r.stderr.strip().count("\n") == 0 and "not a tlr light verifier" in r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+CONFIG = """
+width: 8
+operating_point: 0.55
+data: {{synth_stills: 6, synth_seed: 7}}
+train: {{epochs: 1, steps_per_epoch: 3, batch_size: 16, out: {out}}}
+"""
+
+
+def test_train_verifier_export_and_use(tmp_path):
+    pytest.importorskip("torch")
+    pytest.importorskip("onnx")
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(CONFIG.format(out=tmp_path / "run"))
+    model = tmp_path / "v.onnx"
+    r = subprocess.run([sys.executable, "-m", "tlr.cli", "train-verifier", "--config", str(cfg), "--export", str(model)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "run" / "verifier.pt").exists() and "tlr train-verifier --config" in model.with_suffix(".md").read_text()
+    v = LightVerifier(model)
+    assert v.class_names == ["background", "light"] and v.operating_point == 0.55
+    assert v.meta["tlr_detector"]["file"] == DEFAULT_MODEL.name and v.meta["tlr_train_boxes"]["background"] > 0
+    det = DetectorRuntime(threads=1, verifier=model)
+    assert det.score_threshold == 0.55
+    out = det(_street())
+    assert np.all(out.score >= 0.55) and out.score == pytest.approx(np.sqrt(out.data["detector_score"] * out.data["light_prob"]))
