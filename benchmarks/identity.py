@@ -48,6 +48,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--model", default=None, help="detector ONNX (default: the shipped one)")
     ap.add_argument("--name", default="", help="results file suffix")
+    ap.add_argument("--verifier", default="auto", help="auto (the shipped verifier with the shipped detector) | none | ONNX")
+    ap.add_argument("--default-only", action="store_true", help="only the default setting (a detector comparison)")
     args = ap.parse_args()
     seqs = []
     if (SHARED / "udacity_site").exists():
@@ -56,19 +58,21 @@ def main() -> None:
         folder = pipeline_drive(seed, 300)
         seqs.append((f"synthetic seed {seed}", read_dataset(folder / "labels.csv"), folder / "frames"))
     base = PipelineConfig()
-    det = make_detector(base if args.model is None else dataclasses.replace(
-        base, detector=dataclasses.replace(base.detector, model=args.model)))
+    det = make_detector(dataclasses.replace(base, detector=dataclasses.replace(
+        base.detector, model=args.model, verifier=args.verifier)))
     rows = []
     for name, samples, frames in seqs:
         for setting, cfg in settings(base).items():
+            if args.default_only and setting != "default":
+                continue
             r = evaluate_pipeline(samples, frames, cfg, det)
             rows.append({"sequence": name, "setting": setting, **(r["identity"] or {}),
                          "precision": r["precision"], "recall": r["recall"], "state_accuracy": r["state_accuracy"]})
             print(rows[-1], flush=True)
     lines = ["# Identities: this release's settings against earlier ones' and without the lost memory "
              f"(every-frame, {'shipped detector' if args.model is None else args.model})", "",
-             f"Machine: {describe()}", "Command: `python benchmarks/identity.py"
-             + ("" if args.model is None else f" --model {args.model} --name {args.name}") + "`", "",
+             f"Machine: {describe()}", "Command: `python benchmarks/identity.py "
+             + " ".join(sys.argv[1:]) + "`", "",
              "IDF1, ID switches, fragmentations: py-motmetrics on the labelled frames (IoU >= 0.5); udacity_site's "
              "labels carry no track ids, so only its precision and recall are shown.", "",
              "| sequence | setting | IDF1 | ID switches | fragmentations | lights | P | R | state acc. |",

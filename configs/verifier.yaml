@@ -15,11 +15,15 @@ data:
     - ../shared/data/crops_isdc/train
   synth_stills: 1000
   synth_seed: 1000
-  context: 2.0          # crop side = 2x the box (measured against 1.5: docs/detector.md)
+  context: 2.0          # crop side = 2x the box (a prototype: never-seen F1 0.609 at 1.5, 0.643 at 2.0; docs/detector.md)
+  jitter: 0.04          # box centre shift (std, x the longer side: 0.12 of a 3:1 head's width) and ...
+  scale_jitter: 0.1     # ... size change: the lights stay boxes at IoU >= 0.6, the background is under 0.4
 negatives:
   detector: null         # the shipped detector
   score_threshold: 0.15
+  max_iou: 0.4          # a box on a labelled light with IoU under this is background (a part, two heads, the pole)
   share: 0.5
+  balance: source       # each source's false positives weigh the same (no one camera defines background)
 train:
   epochs: 5
   steps_per_epoch: 300

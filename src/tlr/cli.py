@@ -339,7 +339,7 @@ def cmd_train_verifier(args) -> int:
     if args.export:
         report = export_onnx(ck, args.export)
         print(f"wrote {args.export} (ONNX vs PyTorch max abs diff {report['max_abs_diff']:.2e})")
-        card = write_card(args.export, exp, args.config)
+        card = write_card(args.export, exp, args.config, args.out)
         print(f"wrote {card}")
     return 0
 

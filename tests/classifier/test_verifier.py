@@ -97,6 +97,10 @@ def test_wrong_verifier_files_are_refused_in_one_line(tmp_path):
                         "--verifier", str(DEFAULT_MODEL)], capture_output=True, text=True, timeout=120)
     assert r.returncode != 0 and r.stderr.strip().count("\n") == 0 and "not a tlr light verifier" in r.stderr
     assert not (tmp_path / "o").exists()
+    r = subprocess.run([sys.executable, "-m", "tlr.cli", "run", str(tmp_path), "--out", str(tmp_path / "r"),
+                        "--set", f"detector.verifier={tmp_path / 'none.onnx'}"], capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and r.stderr.strip().count("\n") == 0 and "light verifier model not found" in r.stderr
+    assert not (tmp_path / "r").exists()
 
 
 CONFIG = """

@@ -67,16 +67,26 @@ class ClassifierExperiment:
 @dataclass(frozen=True)
 class VerifierNegatives:
     """Where the verifier's background crops come from: a detector's detections on the training
-    images that match no labelled or don't-care box (``tlr.detector.negatives.false_positives``):
-    what that detector is fooled by, at the scales where it is."""
+    images that overlap no labelled light by ``max_iou`` or more and no don't-care box: what that
+    detector is fooled by, at the scales where it is, and its badly placed boxes on real lights."""
 
     detector: str | None = None        # ONNX file; None = the shipped detector
     score_threshold: float = 0.15      # mine detections at this score or more (the candidates the verifier will see)
+    max_iou: float = 0.4               # a detection overlapping every labelled light by less is background: beside
+                                       # it, on part of it, or a box too large (two heads, the pole): the labels'
+                                       # box definition, as Fast R-CNN's background boxes (IoU under 0.5)
     share: float = 0.5                 # share of each batch drawn from them
+    balance: str = "source"            # "source": each label file's and the synthetic stills' false positives
+                                       # weigh the same (no one camera defines background); "pooled": real
+                                       # and synthetic halves, uniform within each
 
     def validate(self) -> None:
+        if self.balance not in ("source", "pooled"):
+            raise TlrError(f"negatives.balance must be source or pooled, got {self.balance!r}")
         if not 0 < self.score_threshold < 1:
             raise TlrError(f"negatives.score_threshold must be in (0, 1), got {self.score_threshold}")
+        if not 0 < self.max_iou <= 0.5:
+            raise TlrError(f"negatives.max_iou must be in (0, 0.5], got {self.max_iou}")
         if not 0 < self.share < 1:
             raise TlrError(f"negatives.share must be in (0, 1), got {self.share}")
 

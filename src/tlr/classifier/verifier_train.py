@@ -3,11 +3,13 @@ ONNX with its operating point, and write its card.
 
 Lights: the labelled boxes of the training sets, cut out and augmented exactly as for the state
 classifier (``tlr.classifier.train``: jitter, shrinking, brightness, contrast, noise, blur,
-flips). Background: the detector's own detections on the same images that match no labelled or
-don't-care box (``tlr.detector.negatives``), cut out the same way but never shrunk (a false
-positive is at the size where it fooled the detector). Those include real lights that the labels
-left out (DTLD boxes only unoccluded vehicle heads); the verifier learns the labels' definition
-of a light, as the detector does.
+flips). Background: the detector's own detections on the same images that overlap no labelled
+light by 0.4 IoU or more and touch no don't-care box (``background_boxes``): the things that fool
+it, and its boxes on real lights that are placed badly (on one lamp, around two heads, down the
+pole), cut out the same way but never shrunk (a false positive is at the size where it fooled
+the detector). Those include real lights that the labels left out (DTLD boxes only unoccluded
+vehicle heads); the verifier learns the labels' definition of a light and of its box, as the
+detector does.
 """
 
 from __future__ import annotations
@@ -47,20 +49,33 @@ def _detector(exp: VerifierExperiment):
     return DetectorRuntime(exp.negatives.detector, threads=exp.train.threads, verifier="none")
 
 
-def mined_patches(det, samples, score_threshold: float, real: bool) -> Patches:
-    """Background patches: ``det``'s detections at ``score_threshold`` or more on ``samples``
-    that match no labelled or don't-care box."""
-    from tlr.detector.negatives import false_positives
+def background_boxes(boxes: np.ndarray, truth: np.ndarray, dontcare: np.ndarray, max_iou: float) -> np.ndarray:
+    """Which of ``boxes`` (N, 4) are background: IoU under ``max_iou`` with every labelled light
+    (``truth``), and clear of every don't-care box (IoU under 0.1, less than a quarter inside
+    one). A boolean mask (N,)."""
+    from tlr.boxes import ioa_matrix, iou_matrix
 
+    boxes = np.asarray(boxes, np.float32).reshape(-1, 4)
+    keep = np.ones(len(boxes), bool)
+    if len(truth):
+        keep &= iou_matrix(boxes, truth).max(1) < max_iou
+    if len(dontcare):
+        keep &= (iou_matrix(boxes, dontcare).max(1) < 0.1) & (ioa_matrix(boxes, dontcare).max(1) < 0.25)
+    return keep
+
+
+def mined_patches(det, samples, score_threshold: float, max_iou: float, real: bool) -> Patches:
+    """Background patches: ``det``'s detections at ``score_threshold`` or more on ``samples``
+    that are background by ``background_boxes``."""
     images, boxes = [], []
     for s in samples:
         frame = read_image(s.image)
         d = det(frame, score_threshold=score_threshold)
         if not len(d):
             continue
-        xyxy = d.xyxy * (s.width / frame.shape[1]) if frame.shape[1] != s.width else d.xyxy
-        for b in xyxy[false_positives(xyxy, np.concatenate([s.boxes, s.dontcare]))]:
-            p, pb = _patch(frame, b * (frame.shape[1] / s.width), cv2.BORDER_CONSTANT)
+        f = s.width / frame.shape[1]   # labels in their own size
+        for b in d.xyxy[background_boxes(d.xyxy * f, s.boxes, s.dontcare, max_iou)]:
+            p, pb = _patch(frame, b, cv2.BORDER_CONSTANT)
             images.append(p); boxes.append(pb)
     boxes = np.asarray(boxes, np.float32).reshape(-1, 4)
     return Patches(images, boxes, np.zeros(len(images), np.int64),
@@ -68,8 +83,8 @@ def mined_patches(det, samples, score_threshold: float, real: bool) -> Patches:
 
 
 def prepare(exp: VerifierExperiment, out: Path) -> tuple[Patches, Patches]:
-    """(lights, background) patches; the lights keep their state classes as labels (for
-    balanced sampling), the background's labels are 0."""
+    """(lights, background) patches; the lights keep their state classes as labels and the
+    background the index of its source (both for balanced sampling)."""
     from tlr.synth.generator import SynthConfig, write_synth
 
     d, det = exp.data, _detector(exp)
@@ -83,7 +98,7 @@ def prepare(exp: VerifierExperiment, out: Path) -> tuple[Patches, Patches]:
         sets.append((read_dataset(folder / "labels.csv"), False))
     for samples, real in sets:
         lights.append(collect_patches(samples, min_height=d.min_height, real=real))
-        background.append(mined_patches(det, samples, exp.negatives.score_threshold, real))
+        background.append(mined_patches(det, samples, exp.negatives.score_threshold, exp.negatives.max_iou, real))
         log.info("%d lights, %d mined background boxes", len(lights[-1]), len(background[-1]))
     for folder in d.crop_folders:
         lights.append(collect_crop_folder(folder))
@@ -92,6 +107,8 @@ def prepare(exp: VerifierExperiment, out: Path) -> tuple[Patches, Patches]:
     if not neg:
         raise TlrError("the detector made no false positives on the training images at "
                        f"negatives.score_threshold {exp.negatives.score_threshold}: nothing to verify against")
+    for k, b in enumerate(neg):   # the background's labels say which source it came from (for balancing)
+        b.labels[:] = k
     return pos, concat(neg)
 
 
@@ -109,10 +126,15 @@ def train(exp: VerifierExperiment, *, max_steps: int | None = None) -> Path:
     pos, neg = prepare(exp, out)
     log.info("%d lights (%d real), %d background boxes (%d real)", len(pos), int(pos.real.sum()), len(neg),
              int(neg.real.sum()))
-    # lights: states and real/synthetic balanced as for the classifier; background: real and
-    # synthetic in the same shares, uniform within each
+    # lights: states and real/synthetic balanced as for the classifier; background: each source
+    # the same share, or real and synthetic halves
     wp = sampling_weights(pos, exp.data.real_share)
-    wn = sampling_weights(neg, exp.data.real_share)
+    if exp.negatives.balance == "source":
+        counts = np.bincount(neg.labels).astype(np.float64)
+        wn = 1 / counts[neg.labels]
+        wn /= wn.sum()
+    else:
+        wn = sampling_weights(replace(neg, labels=np.zeros(len(neg), np.int64)), exp.data.real_share)
     flat = replace(exp.data, shrink_prob=0.0)
     views = (replace_data(exp, exp.data), replace_data(exp, flat))
     model = StateNet(exp.width, len(CLASS_NAMES)).to(memory_format=torch.channels_last)
@@ -201,7 +223,7 @@ def export_onnx(checkpoint: str | Path, out: str | Path) -> dict:
     return {"max_abs_diff": diff}
 
 
-def write_card(model_path: str | Path, exp: VerifierExperiment, config_path: str | Path) -> Path:
+def write_card(model_path: str | Path, exp: VerifierExperiment, config_path: str | Path, out: str | None = None) -> Path:
     """``<model>.md`` beside the model: command, data, and the detector's precision, recall and
     F1 on the val sets with and without the verifier, each at its own operating point."""
     from tlr.detector.runtime import DetectorRuntime
@@ -212,7 +234,7 @@ def write_card(model_path: str | Path, exp: VerifierExperiment, config_path: str
     alone = DetectorRuntime(exp.negatives.detector, threads=exp.train.threads, verifier="none")
     both = DetectorRuntime(exp.negatives.detector, threads=exp.train.threads, verifier=model_path)
     lines = [f"# Light verifier `{model_path.name}`", "",
-             f"Command: `tlr train-verifier --config {config_path} --export {model_path}`", "",
+             f"Command: `tlr train-verifier --config {config_path}{f' --out {out}' if out else ''} --export {model_path}`", "",
              f"The state classifier's network ({sum(p.numel() for p in StateNet(exp.width, 2).parameters()):,} "
              f"parameters) with two classes, on {exp.data.size}x{exp.data.size} crops ({exp.data.context}x the box's "
              f"longer side); {model_path.stat().st_size / 1e6:.2f} MB. Fused score sqrt(detector score x light "
