@@ -77,12 +77,13 @@ def test_flashing_yellow_is_one_state_not_a_flicker():
 def test_a_flashing_yellow_that_turns_red_is_red_at_once():
     """Seen on a synthetic drive: a yellow reported flashing (its detections had gaps) stayed
     flashing yellow for 1.5 s after it turned red, until red outnumbered yellow in the 4 s window.
-    A lit colour read three times in a row that is not the one lit before starts the history afresh."""
+    A lit colour read steadily for 0.5 s that is not the one lit before starts the history afresh."""
     f = LightStateFilter()
     flashing = feed(f, ([YELLOW] * 15 + [OFF] * 15) * 3)
     assert flashing[-1][1] and f.state is LightState.YELLOW
-    out = feed(f, [RED] * 30, start=3.0)
-    assert not any(fl for _, fl, _ in out[3:]) and all(s is LightState.RED for s, _, _ in out[5:])
+    out = feed(f, [RED] * 45, start=3.0)
+    assert not any(fl for _, fl, _ in out[15:]) and all(s is LightState.RED for s, _, _ in out[18:])
+    assert LightStateFilter(StateConfig(flash_colour_change_s=0)).cfg.flash_colour_change_s == 0
     # a single misread of another colour in a flashing red's lit phase does not end it
     g = LightStateFilter()
     phase = [RED] * 6 + [YELLOW] + [RED] * 8 + [OFF] * 15

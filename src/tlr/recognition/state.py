@@ -37,10 +37,10 @@ class StateConfig:
     flash_min_lit_share: float = 0.25  # lit phases must last this share of the period on average
     flash_min_phase_s: float = 0.1   # shorter lit or dark runs inside the history are misreadings, not phases
                                      # (a lamp flashing at up to flash_max_hz is lit and dark 0.2 s each)
-    flash_colour_change_frames: int = 3   # this many lit readings in a row (dark ones between do not count) of
-                                     # another lit colour start the flashing history afresh: a flashing yellow
-                                     # that turns steady red is red at once, not when red outnumbers yellow in
-                                     # the window (measured: synthetic seed 23, docs/pipeline.md)
+    flash_colour_change_s: float = 0.5   # a lit colour read on every frame for this long (no dark reading) that
+                                     # is not the one lit before starts the flashing history afresh: a flashing
+                                     # yellow that turns steady red is red after this, not when red outnumbers
+                                     # yellow in the window (synthetic seed 23; docs/pipeline.md); 0: never
     min_confidence: float = 0.35     # the state's smoothed probability below this: UNKNOWN
     green_min_confidence: float = 0.6   # ... for GREEN, this: a permissive state needs clearer evidence
     green_confirm_frames: int = 3    # a light first reported (or reported again after UNKNOWN) as GREEN only
@@ -56,7 +56,7 @@ class StateConfig:
         require(self, yellow_after_red=("hold_red", "red_yellow", "allow"), smoothing="0..1", switch_margin=">=0",
                 switch_frames=">=1", hold_s=">=0", green_hold_s=">=0", flash_window_s=">0", flash_min_hz=">0",
                 flash_max_hz=">0", flash_min_cycles=">=1", flash_min_lit_share="0..1", flash_min_phase_s=">=0",
-                flash_colour_change_frames=">=1",
+                flash_colour_change_s=">=0",
                 min_confidence="0..1", green_min_confidence="0..1", green_confirm_frames=">=1", leave_green_prob=">=0", red_yellow_share=">=0")
         if self.flash_min_hz >= self.flash_max_hz:
             raise TlrError(f"flash_min_hz: must be below flash_max_hz ({self.flash_max_hz:g}); found {self.flash_min_hz:g}")
@@ -77,8 +77,8 @@ class LightStateFilter:
         self._last_seen: float | None = None
         self._history: deque[tuple[float, int]] = deque()   # (t, lit class or OFF) per observed frame
         self.red_yellow: float | None = None   # smoothed share of red+amber in the classifier's red
-        self._lit_run: tuple[int, int, float] | None = None   # (lit class, its readings in a row, time of the first)
-        self._lit_colour: int | None = None     # the last lit class read flash_colour_change_frames times in a row
+        self._lit_run: tuple[int, float, bool] | None = None   # (lit class, time of its first reading in a row, done)
+        self._lit_colour: int | None = None     # the last lit class read steadily for flash_colour_change_s, or flashing
 
     # -- flashing ------------------------------------------------------------------------
     def _flash(self, t: float) -> int | None:
@@ -170,21 +170,26 @@ class LightStateFilter:
         # the first observation (ever, or after the hold ran out) is the estimate: no uniform prior
         self.probs = probs.copy() if self.probs is None else (1 - c.smoothing) * self.probs + c.smoothing * probs
         obs = int(np.argmax(probs))
-        if obs != 3:
-            run = self._lit_run
-            self._lit_run = (obs, run[1] + 1, run[2]) if run is not None and run[0] == obs else (obs, 1, t)
-            if self._lit_run[1] == c.flash_colour_change_frames:   # a lit colour established ...
+        run = self._lit_run
+        if obs == 3:
+            self._lit_run = None
+        else:
+            if run is None or run[0] != obs:
+                self._lit_run = (obs, t, False)
+            if c.flash_colour_change_s > 0 and not self._lit_run[2] and t - self._lit_run[1] >= c.flash_colour_change_s:
                 if self._lit_colour is not None and self._lit_colour != obs:
-                    # ... that is not the one before: what flashed then is not this light's signal now
-                    while self._history and self._history[0][0] < self._lit_run[2]:
+                    # a steady lit colour that is not the one lit before: what flashed then is not this
+                    # light's signal now
+                    while self._history and self._history[0][0] < self._lit_run[1]:
                         self._history.popleft()
-                self._lit_colour = obs
+                self._lit_colour, self._lit_run = obs, (obs, self._lit_run[1], True)
         self._history.append((t, obs))
         self._green_run = self._green_run + 1 if obs == 2 else 0
         # 1. flashing: a lamp alternating lit/dark is one state, not a flicker of states
         lit = self._flash(t)
         if lit is not None:
             self.state, self.flashing = _CLASS_STATE[lit], True
+            self._lit_colour = lit
             self._pending, self._pending_frames = None, 0
             conf = float(min(1.0, self.probs[lit] + self.probs[3])) * seen_confidence
             return self.state, True, conf
