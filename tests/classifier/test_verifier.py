@@ -5,11 +5,17 @@ import shutil
 import subprocess
 import sys
 
+import cv2
 import numpy as np
 import pytest
 
 from tlr.classifier.runtime import DEFAULT_CLASSIFIER
-from tlr.classifier.verifier import DEFAULT_VERIFIER, LightVerifier, candidate_threshold, fuse
+from tlr.classifier.verifier import (
+    DEFAULT_VERIFIER,
+    LightVerifier,
+    candidate_threshold,
+    fuse,
+)
 from tlr.detector.runtime import DEFAULT_MODEL, DetectorRuntime
 from tlr.errors import TlrError
 from tlr.synth.heads import HeadStyle, composite, render_head
@@ -91,7 +97,6 @@ def test_wrong_verifier_files_are_refused_in_one_line(tmp_path):
         with pytest.raises(TlrError, match="not a tlr light verifier"):
             DetectorRuntime(threads=1, verifier=DEFAULT_CLASSIFIER)
     img = tmp_path / "street.png"
-    import cv2
     cv2.imwrite(str(img), _street())
     r = subprocess.run([sys.executable, "-m", "tlr.cli", "detect", str(img), "--out", str(tmp_path / "o"),
                         "--verifier", str(DEFAULT_MODEL)], capture_output=True, text=True, timeout=120)

@@ -31,8 +31,15 @@ from tlr import __version__
 from tlr.classifier.config import VerifierExperiment
 from tlr.classifier.crops import network_input
 from tlr.classifier.model import StateNet
-from tlr.classifier.train import Patches, _patch, collect_crop_folder, collect_patches, concat, sampling_weights, \
-    training_view
+from tlr.classifier.train import (
+    Patches,
+    _patch,
+    collect_crop_folder,
+    collect_patches,
+    concat,
+    sampling_weights,
+    training_view,
+)
 from tlr.classifier.verifier import VERIFIER_FORMAT, LightVerifier
 from tlr.datasets import filter_split, read_dataset
 from tlr.errors import TlrError
@@ -136,7 +143,7 @@ def train(exp: VerifierExperiment, *, max_steps: int | None = None) -> Path:
     else:
         wn = sampling_weights(replace(neg, labels=np.zeros(len(neg), np.int64)), exp.data.real_share)
     flat = replace(exp.data, shrink_prob=0.0)
-    views = (replace_data(exp, exp.data), replace_data(exp, flat))
+    views = (_as_classifier_experiment(exp, exp.data), _as_classifier_experiment(exp, flat))
     model = StateNet(exp.width, len(CLASS_NAMES)).to(memory_format=torch.channels_last)
     opt = torch.optim.AdamW(model.parameters(), lr=t.lr, weight_decay=t.weight_decay)
     total = t.epochs * t.steps_per_epoch if max_steps is None else min(max_steps, t.epochs * t.steps_per_epoch)
@@ -173,7 +180,7 @@ def train(exp: VerifierExperiment, *, max_steps: int | None = None) -> Path:
     return path
 
 
-def replace_data(exp: VerifierExperiment, data):
+def _as_classifier_experiment(exp: VerifierExperiment, data):
     """A ClassifierExperiment-shaped view for ``training_view`` (it reads ``exp.data``)."""
     from tlr.classifier.config import ClassifierExperiment
 
