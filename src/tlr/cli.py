@@ -301,22 +301,29 @@ def _args_train_classifier(q) -> None:
     q.add_argument("--export", help="also export the ONNX model here, with its card (val accuracy) beside it")
 
 
+def _train_crop_model(args, schema, module: str) -> int:
+    """``tlr train-classifier`` and ``tlr train-verifier``: train, then optionally export with the card."""
+    import importlib
+
+    exp = _experiment(args, schema)
+    try:
+        m = importlib.import_module(module)
+    except ImportError as e:
+        raise _needs_torch(e) from None
+    ck = m.train(exp, max_steps=args.max_steps)
+    print(f"checkpoint: {ck}")
+    if args.export:
+        report = m.export_onnx(ck, args.export)
+        print(f"wrote {args.export} (ONNX vs PyTorch max abs diff {report['max_abs_diff']:.2e})")
+        card = m.write_card(args.export, exp, args.config, args.out)
+        print(f"wrote {card}")
+    return 0
+
+
 def cmd_train_classifier(args) -> int:
     from tlr.classifier.config import ClassifierExperiment
 
-    exp = _experiment(args, ClassifierExperiment)
-    try:
-        from tlr.classifier.train import export_onnx, train, write_card
-    except ImportError as e:
-        raise _needs_torch(e) from None
-    ck = train(exp, max_steps=args.max_steps)
-    print(f"checkpoint: {ck}")
-    if args.export:
-        report = export_onnx(ck, args.export)
-        print(f"wrote {args.export} (ONNX vs PyTorch max abs diff {report['max_abs_diff']:.2e})")
-        card = write_card(args.export, exp, args.config)
-        print(f"wrote {card}")
-    return 0
+    return _train_crop_model(args, ClassifierExperiment, "tlr.classifier.train")
 
 
 def _args_train_verifier(q) -> None:
@@ -329,19 +336,7 @@ def _args_train_verifier(q) -> None:
 def cmd_train_verifier(args) -> int:
     from tlr.classifier.config import VerifierExperiment
 
-    exp = _experiment(args, VerifierExperiment)
-    try:
-        from tlr.classifier.verifier_train import export_onnx, train, write_card
-    except ImportError as e:
-        raise _needs_torch(e) from None
-    ck = train(exp, max_steps=args.max_steps)
-    print(f"checkpoint: {ck}")
-    if args.export:
-        report = export_onnx(ck, args.export)
-        print(f"wrote {args.export} (ONNX vs PyTorch max abs diff {report['max_abs_diff']:.2e})")
-        card = write_card(args.export, exp, args.config, args.out)
-        print(f"wrote {card}")
-    return 0
+    return _train_crop_model(args, VerifierExperiment, "tlr.classifier.verifier_train")
 
 
 def _args_export(q) -> None:

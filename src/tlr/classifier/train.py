@@ -225,21 +225,18 @@ def load_checkpoint(path: str | Path) -> tuple[StateNet, ClassifierExperiment]:
     return load_weights(StateNet(exp.width, len(class_names(exp))), ck["model"], path), exp
 
 
-def export_onnx(checkpoint: str | Path, out: str | Path) -> dict:
-    """ONNX with a dynamic batch axis and metadata (``tlr_format``, ``tlr_input_size``,
-    ``tlr_context``, ``tlr_class_names``, ``tlr_config``), checked against PyTorch."""
+def export_crop_net(model, size: int, meta: dict, out: str | Path, what: str) -> dict:
+    """Write ``model`` (a network on ``size`` x ``size`` crops) as ONNX with a dynamic batch axis
+    and ``meta`` (values JSON-encoded), refused unless ONNX Runtime reproduces PyTorch."""
     import onnx
     import onnxruntime as ort
 
-    model, exp = load_checkpoint(checkpoint)
-    s = exp.data.size
-    x = torch.rand(5, 3, s, s)
+    model.eval()
+    x = torch.rand(5, 3, size, size)
     with atomic_path(out) as tmp:
         torch.onnx.export(model, x, str(tmp), input_names=["crops"], output_names=["logits"],
                           dynamic_axes={"crops": {0: "n"}, "logits": {0: "n"}}, opset_version=17, dynamo=False)
         m = onnx.load(str(tmp))
-        meta = {"tlr_format": FORMAT, "tlr_input_size": s, "tlr_context": exp.data.context,
-                "tlr_class_names": list(class_names(exp)), "tlr_config": asdict(exp), "tlr_code_version": __version__}
         for k, v in meta.items():
             m.metadata_props.append(onnx.StringStringEntryProto(key=k, value=json.dumps(v)))
         onnx.save(m, str(tmp))
@@ -248,8 +245,17 @@ def export_onnx(checkpoint: str | Path, out: str | Path) -> dict:
             ref = model(x).numpy()
         diff = float(np.abs(sess.run(None, {"crops": x.numpy()})[0] - ref).max())
         if diff > 1e-3:
-            raise TlrError(f"exported classifier differs from PyTorch by {diff:.2e}")
+            raise TlrError(f"exported {what} differs from PyTorch by {diff:.2e}")
     return {"max_abs_diff": diff}
+
+
+def export_onnx(checkpoint: str | Path, out: str | Path) -> dict:
+    """ONNX with a dynamic batch axis and metadata (``tlr_format``, ``tlr_input_size``,
+    ``tlr_context``, ``tlr_class_names``, ``tlr_config``), checked against PyTorch."""
+    model, exp = load_checkpoint(checkpoint)
+    meta = {"tlr_format": FORMAT, "tlr_input_size": exp.data.size, "tlr_context": exp.data.context,
+            "tlr_class_names": list(class_names(exp)), "tlr_config": asdict(exp), "tlr_code_version": __version__}
+    return export_crop_net(model, exp.data.size, meta, out, "classifier")
 
 
 def _val_sets(exp: ClassifierExperiment) -> list[tuple[str, list]]:
@@ -266,13 +272,14 @@ def _val_sets(exp: ClassifierExperiment) -> list[tuple[str, list]]:
     return sets
 
 
-def write_card(model_path: str | Path, exp: ClassifierExperiment, config_path: str | Path) -> Path:
+def write_card(model_path: str | Path, exp: ClassifierExperiment, config_path: str | Path,
+               out: str | None = None) -> Path:
     """``<model>.md`` beside the model: command, data, and the measured val accuracy."""
     model_path = Path(model_path)
     results = {name: evaluate(StateClassifier(model_path), samples) for name, samples in _val_sets(exp)}
     ck, _ = read_checkpoint(Path(exp.train.out) / "classifier.pt", ClassifierExperiment, "a tlr classifier")
     lines = [f"# State classifier `{model_path.name}`", "",
-             f"Command: `tlr train-classifier --config {config_path} --export {model_path}`", "",
+             f"Command: `tlr train-classifier --config {config_path}{f' --out {out}' if out else ''} --export {model_path}`", "",
              f"A {sum(p.numel() for p in StateNet(exp.width, len(class_names(exp))).parameters()):,}-parameter CNN on "
              f"{exp.data.size}x{exp.data.size} crops ({exp.data.context}x the box's longer side), "
              f"{ck['steps']} steps of {exp.train.batch_size}; {model_path.stat().st_size / 1e6:.2f} MB.", "",

@@ -37,6 +37,7 @@ from tlr.classifier.train import (
     collect_crop_folder,
     collect_patches,
     concat,
+    export_crop_net,
     sampling_weights,
     training_view,
 )
@@ -203,31 +204,12 @@ def export_onnx(checkpoint: str | Path, out: str | Path) -> dict:
     """ONNX with a dynamic batch axis and metadata (``tlr_format``, ``tlr_input_size``,
     ``tlr_context``, ``tlr_class_names``, ``tlr_operating_point``, ``tlr_detector``,
     ``tlr_config``), checked against PyTorch."""
-    import onnx
-    import onnxruntime as ort
-
     model, exp, ck = load_checkpoint(checkpoint)
-    model.eval()
-    s = exp.data.size
-    x = torch.rand(5, 3, s, s)
-    with atomic_path(out) as tmp:
-        torch.onnx.export(model, x, str(tmp), input_names=["crops"], output_names=["logits"],
-                          dynamic_axes={"crops": {0: "n"}, "logits": {0: "n"}}, opset_version=17, dynamo=False)
-        m = onnx.load(str(tmp))
-        meta = {"tlr_format": VERIFIER_FORMAT, "tlr_input_size": s, "tlr_context": exp.data.context,
-                "tlr_class_names": list(CLASS_NAMES), "tlr_operating_point": exp.operating_point,
-                "tlr_detector": ck["detector"], "tlr_train_boxes": ck["train_boxes"], "tlr_config": asdict(exp),
-                "tlr_code_version": __version__}
-        for k, v in meta.items():
-            m.metadata_props.append(onnx.StringStringEntryProto(key=k, value=json.dumps(v)))
-        onnx.save(m, str(tmp))
-        sess = ort.InferenceSession(str(tmp), providers=["CPUExecutionProvider"])
-        with torch.no_grad():
-            ref = model(x).numpy()
-        diff = float(np.abs(sess.run(None, {"crops": x.numpy()})[0] - ref).max())
-        if diff > 1e-3:
-            raise TlrError(f"exported verifier differs from PyTorch by {diff:.2e}")
-    return {"max_abs_diff": diff}
+    meta = {"tlr_format": VERIFIER_FORMAT, "tlr_input_size": exp.data.size, "tlr_context": exp.data.context,
+            "tlr_class_names": list(CLASS_NAMES), "tlr_operating_point": exp.operating_point,
+            "tlr_detector": ck["detector"], "tlr_train_boxes": ck["train_boxes"], "tlr_config": asdict(exp),
+            "tlr_code_version": __version__}
+    return export_crop_net(model, exp.data.size, meta, out, "verifier")
 
 
 def write_card(model_path: str | Path, exp: VerifierExperiment, config_path: str | Path, out: str | None = None) -> Path:
