@@ -83,7 +83,9 @@ def test_a_flashing_yellow_that_turns_red_is_red_at_once():
     assert flashing[-1][1] and f.state is LightState.YELLOW
     out = feed(f, [RED] * 45, start=3.0)
     assert not any(fl for _, fl, _ in out[15:]) and all(s is LightState.RED for s, _, _ in out[18:])
-    assert LightStateFilter(StateConfig(flash_colour_change_s=0)).cfg.flash_colour_change_s == 0
+    off = LightStateFilter(StateConfig(flash_colour_change_s=0))   # switched off: the stale flashing yellow
+    feed(off, ([YELLOW] * 15 + [OFF] * 15) * 3)
+    assert any(fl and s is LightState.YELLOW for s, fl, _ in feed(off, [RED] * 45, start=3.0)[15:])
     # a single misread of another colour in a flashing red's lit phase does not end it
     g = LightStateFilter()
     phase = [RED] * 6 + [YELLOW] + [RED] * 8 + [OFF] * 15

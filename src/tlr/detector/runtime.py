@@ -10,6 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from tlr.classifier.verifier import DEFAULT_VERIFIER, LightVerifier, candidate_threshold, fuse
 from tlr.detector.postprocess import Letterbox, Window, candidates, postprocess, select, to_input_tensor
 from tlr.errors import TlrError
 from tlr.io.models import read_tlr_onnx
@@ -153,8 +154,6 @@ class DetectorRuntime:
         thr = self.score_threshold if score_threshold is None else score_threshold
         if self.verifier is None:
             return self.detect_only(frame, thr)
-        from tlr.classifier.verifier import candidate_threshold, fuse
-
         dets = self.detect_only(frame, candidate_threshold(thr))
         if not len(dets):
             return dets
@@ -262,8 +261,6 @@ def _open_verifier(verifier, model_path: Path, backend: str):
     """The ``LightVerifier`` that ``verifier`` names for the detector at ``model_path``, or None."""
     if verifier is None or verifier == "none":
         return None
-    from tlr.classifier.verifier import DEFAULT_VERIFIER, LightVerifier
-
     if verifier == "auto":
         if model_path.resolve() != DEFAULT_MODEL.resolve() or not DEFAULT_VERIFIER.is_file():
             return None

@@ -77,7 +77,7 @@ class LightStateFilter:
         self._last_seen: float | None = None
         self._history: deque[tuple[float, int]] = deque()   # (t, lit class or OFF) per observed frame
         self.red_yellow: float | None = None   # smoothed share of red+amber in the classifier's red
-        self._lit_run: tuple[int, float, bool] | None = None   # (lit class, time of its first reading in a row, done)
+        self._lit_run: tuple[int, float] | None = None   # (lit class, time of its first reading in a row)
         self._lit_colour: int | None = None     # the last lit class read steadily for flash_colour_change_s, or flashing
 
     # -- flashing ------------------------------------------------------------------------
@@ -130,6 +130,23 @@ class LightStateFilter:
         # (and never as a flashing GREEN: a stale permissive colour is the worst error)
         return lit if lit in (0, 1) else None
 
+    def _note_lit(self, t: float, obs: int) -> None:
+        """Follow the run of readings of one lit colour; one read on every frame for
+        ``flash_colour_change_s`` that is not the one lit (or flashing) before starts the flashing
+        history afresh: what flashed then is not this light's signal now."""
+        if obs == 3:
+            self._lit_run = None
+            return
+        if self._lit_run is None or self._lit_run[0] != obs:
+            self._lit_run = (obs, t)
+        c = self.cfg
+        if c.flash_colour_change_s <= 0 or t - self._lit_run[1] < c.flash_colour_change_s or self._lit_colour == obs:
+            return
+        if self._lit_colour is not None:
+            while self._history and self._history[0][0] < self._lit_run[1]:
+                self._history.popleft()
+        self._lit_colour = obs
+
     def note_dark(self, t_from: float, t_to: float) -> None:
         """The light was not followed from ``t_from`` to ``t_to`` and is seen again at the same
         place: the gap enters the history as dark (its track was lost because the lamps went
@@ -170,19 +187,7 @@ class LightStateFilter:
         # the first observation (ever, or after the hold ran out) is the estimate: no uniform prior
         self.probs = probs.copy() if self.probs is None else (1 - c.smoothing) * self.probs + c.smoothing * probs
         obs = int(np.argmax(probs))
-        run = self._lit_run
-        if obs == 3:
-            self._lit_run = None
-        else:
-            if run is None or run[0] != obs:
-                self._lit_run = (obs, t, False)
-            if c.flash_colour_change_s > 0 and not self._lit_run[2] and t - self._lit_run[1] >= c.flash_colour_change_s:
-                if self._lit_colour is not None and self._lit_colour != obs:
-                    # a steady lit colour that is not the one lit before: what flashed then is not this
-                    # light's signal now
-                    while self._history and self._history[0][0] < self._lit_run[1]:
-                        self._history.popleft()
-                self._lit_colour, self._lit_run = obs, (obs, self._lit_run[1], True)
+        self._note_lit(t, obs)
         self._history.append((t, obs))
         self._green_run = self._green_run + 1 if obs == 2 else 0
         # 1. flashing: a lamp alternating lit/dark is one state, not a flicker of states
