@@ -90,6 +90,20 @@ def test_the_shipped_verifier_accepts_clear_heads_and_rejects_a_blank_wall():
     assert float(v(wall, np.array([[90, 70, 110, 130]], np.float32))[0]) < 0.5
 
 
+@shipped
+def test_only_big_boxes_crops_are_low_passed(monkeypatch):
+    v = LightVerifier()
+    v.blur_min_px, v.blur_sigma = 32.0, 1.0
+    frame = _street()
+    boxes = np.float32([[100, 130, 112, 160], [300, 100, 330, 190]])   # 30 px and 90 px long
+    seen = []
+    monkeypatch.setattr(v, "full_of_crops", lambda crops: seen.append(crops.copy()) or np.full((len(crops), 2), 0.5))
+    v(frame, boxes)
+    plain = v.crops(frame, boxes)
+    assert np.array_equal(seen[0][0], plain[0])
+    assert np.array_equal(seen[0][1], cv2.GaussianBlur(plain[1], (0, 0), 1.0)) and not np.array_equal(seen[0][1], plain[1])
+
+
 def test_wrong_verifier_files_are_refused_in_one_line(tmp_path):
     with pytest.raises(TlrError, match="light verifier model not found"):
         DetectorRuntime(threads=1, verifier=tmp_path / "none.onnx")
@@ -133,3 +147,48 @@ def test_train_verifier_export_and_use(tmp_path):
     assert det.score_threshold == 0.55
     out = det(_street())
     assert np.all(out.score >= 0.55) and out.score == pytest.approx(np.sqrt(out.data["detector_score"] * out.data["light_prob"]))
+
+
+def _patches(kind: list[str], rng) -> "Patches":
+    """40x40 patches with a 10x24 box in the middle: ``head`` a dark housing with a lit red lamp,
+    ``wall`` grey texture."""
+    from tlr.classifier.train import Patches
+
+    images = []
+    for k in kind:
+        img = rng.integers(90, 170, (40, 40, 3)).astype(np.uint8)
+        if k == "head":
+            img[8:32, 15:25] = 30
+            cv2.circle(img, (20, 13), 3, (40, 40, 250), -1)
+        images.append(img)
+    n = len(kind)
+    return Patches(images, np.tile(np.float32([15, 8, 25, 32]), (n, 1)), np.zeros(n, np.int64),
+                   np.full(n, 24.0, np.float32), np.ones(n, bool))
+
+
+def test_two_rounds_drop_the_lights_the_labels_left_out(tmp_path, monkeypatch):
+    """Background from a partly labelled source holds real heads: the first round, trained against
+    the certain background only, calls them lights and they are dropped; its walls stay."""
+    pytest.importorskip("torch")
+    import torch
+
+    from tlr.classifier import verifier_train
+    from tlr.classifier.config import ClassifierTrainConfig, VerifierExperiment, VerifierNegatives
+    from tlr.classifier.train import concat
+
+    rng = np.random.default_rng(0)
+    pos = _patches(["head"] * 60, rng)
+    neg = concat([_patches(["wall"] * 60, rng), _patches(["head"] * 40 + ["wall"] * 20, rng)])
+    neg.labels[60:] = 1
+    sure = np.arange(len(neg)) < 60
+    monkeypatch.setattr(verifier_train, "prepare", lambda exp, out: (pos, neg, sure))
+    exp = VerifierExperiment(width=8, negatives=VerifierNegatives(clean_threshold=0.9),
+                             train=ClassifierTrainConfig(epochs=1, steps_per_epoch=60, batch_size=32, out=str(tmp_path)))
+    ck = torch.load(verifier_train.train(exp), weights_only=False)
+    dropped = ck["train_boxes"]["background_dropped"]
+    # trained against all the background, the first round would put the heads at about 0.75
+    assert 35 <= dropped <= 42 and ck["train_boxes"]["background"] == 120 - dropped
+    assert (tmp_path / "round1.jsonl").exists()
+    one = VerifierExperiment(width=8, train=ClassifierTrainConfig(epochs=1, steps_per_epoch=5, batch_size=32,
+                                                                  out=str(tmp_path / "one")))
+    assert torch.load(verifier_train.train(one), weights_only=False)["train_boxes"]["background_dropped"] == 0

@@ -65,6 +65,19 @@ def test_yellow_after_red_needs_more_evidence():
     assert feed(h, [RED] * 10 + [YELLOW] * 4)[-1][0] is LightState.RED_YELLOW
 
 
+def test_green_after_yellow_needs_more_evidence():
+    """Yellow is followed by red (or by dark, flashing): a few frames read green there are a misreading."""
+    f = LightStateFilter(StateConfig(green_after_yellow="hold", switch_frames=2))
+    out = feed(f, [YELLOW] * 10 + [GREEN] * 4 + [YELLOW] * 3)
+    assert all(s is not LightState.GREEN for s, _, _ in out)
+    assert feed(f, [GREEN] * 8)[-1][0] is LightState.GREEN        # a green that lasts is reported
+    g = LightStateFilter(StateConfig(green_after_yellow="allow", switch_frames=2))
+    assert LightState.GREEN in [s for s, _, _ in feed(g, [YELLOW] * 10 + [GREEN] * 4)]
+    h = LightStateFilter()                                          # flashing yellow, then a green misread
+    out = feed(h, ([YELLOW] * 15 + [OFF] * 15) * 3 + [YELLOW] * 3 + [GREEN] * 3 + [YELLOW] * 9)
+    assert all(s is not LightState.GREEN for s, _, _ in out)
+
+
 def test_flashing_yellow_is_one_state_not_a_flicker():
     f = LightStateFilter()
     seq = ([YELLOW] * 15 + [OFF] * 15) * 4   # 1 Hz at 30 fps

@@ -79,8 +79,16 @@ class VerifierNegatives:
     balance: str = "source"            # "source": each label file's and the synthetic stills' false positives
                                        # weigh the same (no one camera defines background); "pooled": real
                                        # and synthetic halves, uniform within each
+    exhaustive: tuple[str, ...] = ()   # label files (of data.labels) that box every light: their false positives
+                                       # are background for certain (the synthetic stills always are)
+    clean_threshold: float | None = None  # two rounds: a first verifier trained against the exhaustive sources'
+                                       # background only scores the other sources' background, and the boxes it
+                                       # calls a light at this probability or more are dropped (lights the labels
+                                       # left out: DTLD boxes only unoccluded 3-lamp vehicle heads); None: one round
 
     def validate(self) -> None:
+        if self.clean_threshold is not None and not 0 < self.clean_threshold < 1:
+            raise TlrError(f"negatives.clean_threshold must be in (0, 1), got {self.clean_threshold}")
         if self.balance not in ("source", "pooled"):
             raise TlrError(f"negatives.balance must be source or pooled, got {self.balance!r}")
         if not 0 < self.score_threshold < 1:
@@ -101,6 +109,10 @@ class VerifierExperiment:
 
     width: int = 16
     operating_point: float = 0.6
+    blur_min_px: float = 0.0           # at run time, the crop of a box whose longer side is at least this many
+    blur_sigma: float = 0.0            # frame pixels is low-passed with a Gaussian of this sigma (crop pixels;
+                                       # 0: never): the training lights are softer than a big, crisp head's crop
+                                       # (docs/detector.md)
     data: ClassifierData = field(default_factory=ClassifierData)
     negatives: VerifierNegatives = field(default_factory=VerifierNegatives)
     train: ClassifierTrainConfig = field(default_factory=ClassifierTrainConfig)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from tlr.classifier.runtime import CropModel
@@ -45,9 +46,16 @@ class LightVerifier(CropModel):
             raise TlrError(f"{self.path}: verifier classes {self.class_names}, expected ['background', 'light']")
         #: the fused score's threshold the model was shipped with
         self.operating_point = float(self.meta["tlr_operating_point"])
+        #: (longer side in frame pixels, sigma in crop pixels): big boxes' crops are low-passed
+        self.blur_min_px, self.blur_sigma = (float(v) for v in self.meta.get("tlr_blur", (0.0, 0.0)))
 
     def __call__(self, frame: np.ndarray, boxes: np.ndarray) -> np.ndarray:
-        return self.full_of_crops(self.crops(frame, boxes))[:, 1]
+        boxes = np.asarray(boxes, np.float32).reshape(-1, 4)
+        crops = self.crops(frame, boxes)
+        if self.blur_sigma > 0:
+            for i in np.nonzero(np.maximum(boxes[:, 2] - boxes[:, 0], boxes[:, 3] - boxes[:, 1]) >= self.blur_min_px)[0]:
+                crops[i] = cv2.GaussianBlur(crops[i], (0, 0), self.blur_sigma)
+        return self.full_of_crops(crops)[:, 1]
 
 
 def fuse(detector_score: np.ndarray, light_prob: np.ndarray) -> np.ndarray:

@@ -90,50 +90,113 @@ def mined_patches(det, samples, score_threshold: float, max_iou: float, real: bo
                    np.maximum(boxes[:, 2] - boxes[:, 0], boxes[:, 3] - boxes[:, 1]), np.full(len(images), real))
 
 
-def prepare(exp: VerifierExperiment, out: Path) -> tuple[Patches, Patches]:
-    """(lights, background) patches; the lights keep their state classes as labels and the
-    background the index of its source (both for balanced sampling)."""
+def prepare(exp: VerifierExperiment, out: Path) -> tuple[Patches, Patches, np.ndarray]:
+    """(lights, background) patches, and which background boxes come from a source whose every
+    light is boxed (``negatives.exhaustive`` and the synthetic stills); the lights keep their state
+    classes as labels and the background the index of its source (both for balanced sampling)."""
     from tlr.synth.generator import SynthConfig, write_synth
 
     d, det = exp.data, _detector(exp)
     lights, background = [], []
-    sets = [(filter_split(read_dataset(p), d.split), True) for p in d.labels]
+    exhaustive = {str(Path(p)) for p in exp.negatives.exhaustive}
+    sets = [(filter_split(read_dataset(p), d.split), True, str(Path(p)) in exhaustive) for p in d.labels]
     if d.synth_stills:
         folder = out / f"synth_{d.synth_seed}_{d.synth_stills}"
         if not (folder / "labels.csv").exists():
             log.info("generating %d synthetic stills into %s", d.synth_stills, folder)
             write_synth(SynthConfig(frames=d.synth_stills, seed=d.synth_seed, mode="stills"), folder)
-        sets.append((read_dataset(folder / "labels.csv"), False))
-    for samples, real in sets:
+        sets.append((read_dataset(folder / "labels.csv"), False, True))
+    sure = []
+    for samples, real, complete in sets:
         lights.append(collect_patches(samples, min_height=d.min_height, real=real))
-        background.append(mined_patches(det, samples, exp.negatives.score_threshold, exp.negatives.max_iou, real))
-        log.info("%d lights, %d mined background boxes", len(lights[-1]), len(background[-1]))
+        mined = mined_patches(det, samples, exp.negatives.score_threshold, exp.negatives.max_iou, real)
+        log.info("%d lights, %d mined background boxes", len(lights[-1]), len(mined))
+        if len(mined):
+            background.append(mined)
+            sure.append(np.full(len(mined), complete))
     for folder in d.crop_folders:
         lights.append(collect_crop_folder(folder))
     pos = concat(lights)   # labels: their states (sampling is balanced by state); all are lights
-    neg = [b for b in background if len(b)]
-    if not neg:
+    if not background:
         raise TlrError("the detector made no false positives on the training images at "
                        f"negatives.score_threshold {exp.negatives.score_threshold}: nothing to verify against")
-    for k, b in enumerate(neg):   # the background's labels say which source it came from (for balancing)
+    for k, b in enumerate(background):   # the background's labels say which source it came from (for balancing)
         b.labels[:] = k
-    return pos, concat(neg)
+    return pos, concat(background), np.concatenate(sure)
 
 
-def train(exp: VerifierExperiment, *, max_steps: int | None = None) -> Path:
-    """Train; write ``OUT/verifier.pt`` (weights + config) and ``OUT/log.jsonl``; return the checkpoint."""
+def _subset(p: Patches, keep: np.ndarray) -> Patches:
+    idx = np.nonzero(keep)[0]
+    labels = np.unique(p.labels[idx], return_inverse=True)[1].astype(np.int64)   # sources stay 0..k-1
+    return Patches([p.images[i] for i in idx], p.boxes[idx], labels, p.heights[idx], p.real[idx])
+
+
+def light_probability(model: StateNet, p: Patches, size: int, context: float) -> np.ndarray:
+    """(N,) the model's probability of a light for each patch's box, on the run-time crop."""
+    from tlr.classifier.crops import crop_square
+
+    model.eval()
+    out = []
+    with torch.no_grad():
+        for start in range(0, len(p), 512):
+            crops = np.stack([crop_square(p.images[i], p.boxes[i], size, context)
+                              for i in range(start, min(len(p), start + 512))])
+            out.append(torch.softmax(model(torch.from_numpy(network_input(crops))), 1)[:, 1].numpy())
+    return np.concatenate(out) if out else np.zeros(0, np.float32)
+
+
+def train(exp: VerifierExperiment, *, max_steps: int | None = None, patches=None) -> Path:
+    """Train; write ``OUT/verifier.pt`` (weights + config) and ``OUT/log.jsonl``; return the checkpoint.
+    With ``negatives.clean_threshold``, a first round against the certain background only decides
+    which of the other background boxes are lights the labels left out (``OUT/round1.jsonl``).
+    ``patches``: what ``prepare`` returned for this experiment's data (variants of one training
+    set without mining it again: benchmarks/verifier_ablation.py)."""
     exp.data.validate()
     exp.negatives.validate()
     if not 0 < exp.operating_point < 1:
         raise TlrError(f"operating_point must be in (0, 1), got {exp.operating_point}")
+    if exp.blur_min_px < 0 or exp.blur_sigma < 0:
+        raise TlrError(f"blur_min_px and blur_sigma must be >= 0, got {exp.blur_min_px} and {exp.blur_sigma}")
+    unknown = {str(Path(p)) for p in exp.negatives.exhaustive} - {str(Path(p)) for p in exp.data.labels}
+    if unknown:
+        raise TlrError(f"negatives.exhaustive names files that are not in data.labels: {', '.join(sorted(unknown))}")
     t = exp.train
     out = Path(t.out)
     out.mkdir(parents=True, exist_ok=True)
     torch.manual_seed(t.seed)
     torch.set_num_threads(t.threads)
-    pos, neg = prepare(exp, out)
+    pos, neg, sure = prepare(exp, out) if patches is None else patches
     log.info("%d lights (%d real), %d background boxes (%d real)", len(pos), int(pos.real.sum()), len(neg),
              int(neg.real.sum()))
+    total = t.epochs * t.steps_per_epoch if max_steps is None else min(max_steps, t.epochs * t.steps_per_epoch)
+    dropped = 0
+    if exp.negatives.clean_threshold is not None and not sure.all():
+        if not sure.any():
+            raise TlrError("negatives.clean_threshold needs background from an exhaustive source "
+                           "(negatives.exhaustive or data.synth_stills)")
+        first = _fit(exp, pos, _subset(neg, sure), total, out / "round1.jsonl")
+        prob = light_probability(first, _subset(neg, ~sure), exp.data.size, exp.data.context)
+        drop = np.zeros(len(neg), bool)
+        drop[np.nonzero(~sure)[0][prob >= exp.negatives.clean_threshold]] = True
+        dropped = int(drop.sum())
+        log.info("round 1: %d of %d background boxes of partly labelled sources called lights at >= %g: dropped",
+                 dropped, int((~sure).sum()), exp.negatives.clean_threshold)
+        neg = _subset(neg, ~drop)
+    torch.manual_seed(t.seed)
+    model = _fit(exp, pos, neg, total, out / "log.jsonl")
+    path = out / "verifier.pt"
+    with atomic_path(path) as tmp:
+        torch.save({"model": model.state_dict(), "config": asdict(exp), "steps": total,
+                    "train_boxes": {"light": len(pos), "background": len(neg),
+                                    "light_real": int(pos.real.sum()), "background_real": int(neg.real.sum()),
+                                    "background_dropped": dropped},
+                    "detector": _detector_id(exp), "code_version": __version__}, tmp)
+    return path
+
+
+def _fit(exp: VerifierExperiment, pos: Patches, neg: Patches, total: int, log_path: Path) -> StateNet:
+    """``total`` steps of AdamW with a cosine schedule on lights against ``neg``; the log to ``log_path``."""
+    t = exp.train
     # lights: states and real/synthetic balanced as for the classifier; background: each source
     # the same share, or real and synthetic halves
     wp = sampling_weights(pos, exp.data.real_share)
@@ -147,11 +210,10 @@ def train(exp: VerifierExperiment, *, max_steps: int | None = None) -> Path:
     views = (_as_classifier_experiment(exp, exp.data), _as_classifier_experiment(exp, flat))
     model = StateNet(exp.width, len(CLASS_NAMES)).to(memory_format=torch.channels_last)
     opt = torch.optim.AdamW(model.parameters(), lr=t.lr, weight_decay=t.weight_decay)
-    total = t.epochs * t.steps_per_epoch if max_steps is None else min(max_steps, t.epochs * t.steps_per_epoch)
     n_neg = max(1, min(t.batch_size - 1, int(round(t.batch_size * exp.negatives.share))))
     rng = np.random.default_rng(t.seed)
     start = time.time()
-    with open(out / "log.jsonl", "w") as logf:
+    with open(log_path, "w") as logf:
         for step in range(total):
             lr = t.lr * 0.5 * (1 + math.cos(math.pi * step / max(1, total)))
             for g in opt.param_groups:
@@ -172,13 +234,7 @@ def train(exp: VerifierExperiment, *, max_steps: int | None = None) -> Path:
                                        "s": round(time.time() - start, 1)}) + "\n")
                 logf.flush()
                 log.info("step %d/%d loss %.4f", step, total, float(loss.detach()))
-    path = out / "verifier.pt"
-    with atomic_path(path) as tmp:
-        torch.save({"model": model.state_dict(), "config": asdict(exp), "steps": total,
-                    "train_boxes": {"light": len(pos), "background": len(neg),
-                                    "light_real": int(pos.real.sum()), "background_real": int(neg.real.sum())},
-                    "detector": _detector_id(exp), "code_version": __version__}, tmp)
-    return path
+    return model
 
 
 def _as_classifier_experiment(exp: VerifierExperiment, data):
@@ -202,14 +258,24 @@ def load_checkpoint(path: str | Path) -> tuple[StateNet, VerifierExperiment, dic
 
 def export_onnx(checkpoint: str | Path, out: str | Path) -> dict:
     """ONNX with a dynamic batch axis and metadata (``tlr_format``, ``tlr_input_size``,
-    ``tlr_context``, ``tlr_class_names``, ``tlr_operating_point``, ``tlr_detector``,
+    ``tlr_context``, ``tlr_class_names``, ``tlr_operating_point``, ``tlr_blur``, ``tlr_detector``,
     ``tlr_config``), checked against PyTorch."""
     model, exp, ck = load_checkpoint(checkpoint)
     meta = {"tlr_format": VERIFIER_FORMAT, "tlr_input_size": exp.data.size, "tlr_context": exp.data.context,
             "tlr_class_names": list(CLASS_NAMES), "tlr_operating_point": exp.operating_point,
+            "tlr_blur": [exp.blur_min_px, exp.blur_sigma],
             "tlr_detector": ck["detector"], "tlr_train_boxes": ck["train_boxes"], "tlr_config": asdict(exp),
             "tlr_code_version": __version__}
     return export_crop_net(model, exp.data.size, meta, out, "verifier")
+
+
+def _cleaning(exp: VerifierExperiment, meta: dict) -> str:
+    n = meta["tlr_train_boxes"].get("background_dropped", 0)
+    if exp.negatives.clean_threshold is None:
+        return ""
+    sure = ", ".join(exp.negatives.exhaustive + (("the synthetic stills",) if exp.data.synth_stills else ()))
+    return (f", less {n} that a first round trained against the background of the sources that box every light "
+            f"({sure}) called lights at >= {exp.negatives.clean_threshold} (lights the labels left out)")
 
 
 def write_card(model_path: str | Path, exp: VerifierExperiment, config_path: str | Path, out: str | None = None) -> Path:
@@ -232,7 +298,7 @@ def write_card(model_path: str | Path, exp: VerifierExperiment, config_path: str
              f"{meta['tlr_train_boxes']['background']} background boxes ({meta['tlr_train_boxes']['background_real']} "
              f"real): the false positives at score >= {exp.negatives.score_threshold} of `{meta['tlr_detector']['file']}` "
              f"(sha256 {meta['tlr_detector']['sha256'][:12]}) on {', '.join(exp.data.labels) or 'no real set'} "
-             f"(split {exp.data.split}) and {exp.data.synth_stills} synthetic stills.", "",
+             f"(split {exp.data.split}) and {exp.data.synth_stills} synthetic stills{_cleaning(exp, meta)}.", "",
              "| set | detector alone P / R / F1 (at its threshold) | with the verifier P / R / F1 |", "|---|---|---|"]
     results = {}
     for path in exp.train.val_labels:

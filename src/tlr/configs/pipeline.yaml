@@ -72,6 +72,7 @@ state:
   hold_s: 1.0
   green_hold_s: 0.3
   yellow_after_red: hold_red
+  green_after_yellow: hold  # YELLOW (steady or flashing) -> GREEN needs 3x the evidence (yellow is followed by red)
   leave_green_prob: 0.6     # GREEN is left on one clear frame (entering GREEN keeps the hysteresis)
   min_confidence: 0.35      # the state's smoothed probability below this: UNKNOWN ...
   green_min_confidence: 0.6 # ... and below this for GREEN (a wrong GREEN is the worst error)

@@ -5,6 +5,8 @@
 # Measured results: src/tlr/models/verifier.md (written by that command), docs/detector.md.
 width: 16
 operating_point: 0.6     # on the fused score sqrt(detector x verifier); chosen on the never-seen sweep
+blur_min_px: 32          # at run time the crops of boxes this long or longer are low-passed ...
+blur_sigma: 1.0          # ... (sigma in crop pixels): the training lights are softer than a big crisp head
 data:
   labels:
     - ../shared/data/dtld/labels.csv
@@ -24,6 +26,10 @@ negatives:
   max_iou: 0.4          # a box on a labelled light with IoU under this is background (a part, two heads, the pole)
   share: 0.5
   balance: source       # each source's false positives weigh the same (no one camera defines background)
+  exhaustive:           # sources that box every light (with the synthetic stills): certain background
+    - ../shared/data/udacity_site/labels.csv
+  clean_threshold: 0.99 # DTLD's and Apollo's background boxes that a first round (against the certain
+                        # background only) calls lights at >= 0.99 are dropped: lights the labels left out
 train:
   epochs: 5
   steps_per_epoch: 300

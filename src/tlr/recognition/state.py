@@ -30,6 +30,9 @@ class StateConfig:
     green_hold_s: float = 0.3        # a GREEN light unseen this long becomes UNKNOWN (never a stale GREEN)
     yellow_after_red: str = "hold_red"   # "hold_red": RED -> YELLOW needs 3x the evidence; "red_yellow":
                                          # report RED_YELLOW; "allow": no rule
+    green_after_yellow: str = "hold"     # "hold": YELLOW (steady or flashing) -> GREEN needs 3x the evidence
+                                         # (yellow is followed by red, or by dark in a flashing cycle: a green
+                                         # read there is a misreading; synthetic flashing seed 32); "allow": no rule
     flash_window_s: float = 4.0      # history examined for flashing
     flash_min_hz: float = 0.4        # lit/dark alternation frequency band reported as flashing
     flash_max_hz: float = 2.5
@@ -53,7 +56,7 @@ class StateConfig:
                                      # 1.0 or more: the usual hysteresis
 
     def validate(self) -> None:
-        require(self, yellow_after_red=("hold_red", "red_yellow", "allow"), smoothing="0..1", switch_margin=">=0",
+        require(self, yellow_after_red=("hold_red", "red_yellow", "allow"), green_after_yellow=("hold", "allow"), smoothing="0..1", switch_margin=">=0",
                 switch_frames=">=1", hold_s=">=0", green_hold_s=">=0", flash_window_s=">0", flash_min_hz=">0",
                 flash_max_hz=">0", flash_min_cycles=">=1", flash_min_lit_share="0..1", flash_min_phase_s=">=0",
                 flash_colour_change_s=">=0",
@@ -222,6 +225,9 @@ class LightStateFilter:
                         need = 3 * c.switch_frames
                     elif c.yellow_after_red == "red_yellow":
                         target = LightState.RED_YELLOW
+                elif self.state is LightState.YELLOW and best == 2 and c.green_after_yellow == "hold":
+                    # 5. green after yellow: implausible alike (the permissive direction)
+                    need = 3 * c.switch_frames
                 if self._pending_frames >= need:
                     self.state = target
                     self._pending, self._pending_frames = None, 0
