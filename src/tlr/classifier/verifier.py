@@ -14,6 +14,10 @@ a box must satisfy both, and either can be confident enough to carry a doubtful 
 fused threshold ``t``, a candidate needs a detector score of at least ``t**2``, so the detector
 runs at that threshold and nothing the fusion could keep is lost.
 
+A model may ask for the crops of big boxes to be low-passed (``tlr_blur``: longer side in frame
+pixels, Gaussian sigma in crop pixels): its training lights are softer than a big, crisp head's
+crop (docs/detector.md, "Lights the labels left out").
+
 ``LightVerifier(model)(frame, boxes) -> (N,)`` probabilities of a light; no torch.
 """
 

@@ -8,8 +8,10 @@ light by 0.4 IoU or more and touch no don't-care box (``background_boxes``): the
 it, and its boxes on real lights that are placed badly (on one lamp, around two heads, down the
 pole), cut out the same way but never shrunk (a false positive is at the size where it fooled
 the detector). Those include real lights that the labels left out (DTLD boxes only unoccluded
-vehicle heads); the verifier learns the labels' definition of a light and of its box, as the
-detector does.
+3-lamp vehicle heads). With ``negatives.clean_threshold``, training runs in two rounds: a first
+verifier learns against the background of the sources that box every light only (the synthetic
+stills and ``negatives.exhaustive``), and the other sources' background boxes that it calls a
+light at that probability or more are dropped before the second, the one kept.
 """
 
 from __future__ import annotations
