@@ -192,3 +192,14 @@ def test_two_rounds_drop_the_lights_the_labels_left_out(tmp_path, monkeypatch):
     one = VerifierExperiment(width=8, train=ClassifierTrainConfig(epochs=1, steps_per_epoch=5, batch_size=32,
                                                                   out=str(tmp_path / "one")))
     assert torch.load(verifier_train.train(one), weights_only=False)["train_boxes"]["background_dropped"] == 0
+
+
+def test_the_background_is_shrunk_only_when_asked():
+    pytest.importorskip("torch")
+    from tlr.classifier.config import VerifierExperiment, VerifierNegatives
+    from tlr.classifier.verifier_train import training_views
+
+    lights, background = training_views(VerifierExperiment())
+    assert lights.data.shrink_prob > 0 and background.data.shrink_prob == 0
+    lights, background = training_views(VerifierExperiment(negatives=VerifierNegatives(shrink=True)))
+    assert background.data.shrink_prob == lights.data.shrink_prob > 0

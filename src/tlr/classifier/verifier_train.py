@@ -208,8 +208,7 @@ def _fit(exp: VerifierExperiment, pos: Patches, neg: Patches, total: int, log_pa
         wn /= wn.sum()
     else:
         wn = sampling_weights(replace(neg, labels=np.zeros(len(neg), np.int64)), exp.data.real_share)
-    flat = replace(exp.data, shrink_prob=0.0)
-    views = (_as_classifier_experiment(exp, exp.data), _as_classifier_experiment(exp, flat))
+    views = training_views(exp)
     model = StateNet(exp.width, len(CLASS_NAMES)).to(memory_format=torch.channels_last)
     opt = torch.optim.AdamW(model.parameters(), lr=t.lr, weight_decay=t.weight_decay)
     n_neg = max(1, min(t.batch_size - 1, int(round(t.batch_size * exp.negatives.share))))
@@ -237,6 +236,14 @@ def _fit(exp: VerifierExperiment, pos: Patches, neg: Patches, total: int, log_pa
                 logf.flush()
                 log.info("step %d/%d loss %.4f", step, total, float(loss.detach()))
     return model
+
+
+def training_views(exp: VerifierExperiment):
+    """(the lights' view, the background's view) for ``training_view``: the background is never
+    shown smaller (a false positive is at the size where it fooled the detector) unless
+    ``negatives.shrink``."""
+    background = exp.data if exp.negatives.shrink else replace(exp.data, shrink_prob=0.0)
+    return _as_classifier_experiment(exp, exp.data), _as_classifier_experiment(exp, background)
 
 
 def _as_classifier_experiment(exp: VerifierExperiment, data):
