@@ -3,15 +3,17 @@ on the same mined training set and scored with the shipped detector's candidates
 sets and the never-seen set (the measures of benchmarks/cross_domain.py, at the fused operating
 point; it reproduces cross_domain.py's numbers for the same model).
 
-    python benchmarks/verifier_ablation.py --name base --seed 0
-    python benchmarks/verifier_ablation.py --name clean --seed 0 --set negatives.clean_threshold=0.99
-    python benchmarks/verifier_ablation.py --name base --seed 0 --blur 32 1.0   # the run-time blur only
+    python benchmarks/verifier_ablation.py --name two-rounds --seed 1          # the shipped recipe
+    python benchmarks/verifier_ablation.py --name one-round --seed 1 --set negatives.clean_threshold=null
+    python benchmarks/verifier_ablation.py --name two-rounds --seed 1 --blur 0 0 \
+        --checkpoint benchmarks/.cache/verifier_ablation/run_two-rounds_s1/verifier.pt   # without the low-pass
 
 The training set (``prepare`` of configs/verifier.yaml: lights, the detector's false positives)
 and the candidates (the detector at score >= 0.2 on each val image, with their crops) are
-cached under benchmarks/.cache on first use (about 10 min). A variant takes ~6 min (2 threads;
-two rounds with ``negatives.clean_threshold``). ``--checkpoint`` scores a trained verifier.pt
-again (e.g. with another ``--blur``) without training. Appends one row to
+cached under benchmarks/.cache on first use (mining took about 10 min here). Measured on the
+2-core AVX2 machine with one training thread and another job beside it: one round 12 min, two
+rounds 19-21 min. ``--checkpoint`` scores a trained verifier.pt again (e.g. with another
+``--blur``) without training, in under a minute. Appends one row to
 benchmarks/results/verifier_ablation.{json,md}.
 """
 
@@ -24,7 +26,6 @@ import sys
 import time
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -88,24 +89,15 @@ def candidates(size: int, context: float) -> dict:
 
 def score(model, cands: dict, blur: tuple[float, float], threshold: float) -> dict:
     """P, R, F1 of the fused score at ``threshold`` per set (and recall of lights over 32 px)."""
-    import torch
-
-    from tlr.classifier.crops import network_input
+    from tlr.classifier.verifier import low_pass
+    from tlr.classifier.verifier_train import crop_probability
     from tlr.eval.detection import match_image
 
-    model.eval()
     res = {}
     for name, recs in cands.items():
         tp = fp = fn = tp32 = fn32 = 0
         for r in recs:
-            crops = r["crops"].copy()
-            if blur[1] > 0 and len(crops):
-                b = r["frame_xyxy"]
-                for i in np.nonzero(np.maximum(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]) >= blur[0])[0]:
-                    crops[i] = cv2.GaussianBlur(crops[i], (0, 0), blur[1])
-            with torch.no_grad():
-                p = torch.softmax(model(torch.from_numpy(network_input(crops))), 1)[:, 1].numpy() if len(crops) \
-                    else np.zeros(0, np.float32)
+            p = crop_probability(model, low_pass(r["crops"].copy(), r["frame_xyxy"], *blur))
             fused = np.sqrt(r["score"] * p)
             keep = fused >= threshold
             m = match_image(r["xyxy"][keep], fused[keep], r["gt"], r["dontcare"])
@@ -136,8 +128,6 @@ def write_table(rows: list[dict], path: Path) -> list[str]:
 
 
 def main() -> None:
-    import dataclasses
-
     import torch
 
     from tlr.classifier.verifier_train import load_checkpoint, train
@@ -158,7 +148,7 @@ def main() -> None:
         model, _, ck = load_checkpoint(args.checkpoint)
     else:
         torch.set_num_threads(exp.train.threads)
-        model, _, ck = load_checkpoint(train(exp, patches=training_set(dataclasses.replace(exp))))
+        model, _, ck = load_checkpoint(train(exp, patches=training_set(exp)))
     res = score(model, candidates(exp.data.size, exp.data.context), blur, exp.operating_point)
     row = {"name": args.name, "seed": args.seed, "set": args.set, "blur": list(blur), "checkpoint": args.checkpoint,
            "background_dropped": ck["train_boxes"].get("background_dropped", 0), "results": res,

@@ -149,7 +149,7 @@ def test_train_verifier_export_and_use(tmp_path):
     assert np.all(out.score >= 0.55) and out.score == pytest.approx(np.sqrt(out.data["detector_score"] * out.data["light_prob"]))
 
 
-def _patches(kind: list[str], rng) -> "Patches":
+def _patches(kind: list[str], rng):
     """40x40 patches with a 10x24 box in the middle: ``head`` a dark housing with a lit red lamp,
     ``wall`` grey texture."""
     from tlr.classifier.train import Patches
@@ -173,7 +173,11 @@ def test_two_rounds_drop_the_lights_the_labels_left_out(tmp_path, monkeypatch):
     import torch
 
     from tlr.classifier import verifier_train
-    from tlr.classifier.config import ClassifierTrainConfig, VerifierExperiment, VerifierNegatives
+    from tlr.classifier.config import (
+        ClassifierTrainConfig,
+        VerifierExperiment,
+        VerifierNegatives,
+    )
     from tlr.classifier.train import concat
 
     rng = np.random.default_rng(0)

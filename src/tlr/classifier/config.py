@@ -80,7 +80,7 @@ class VerifierNegatives:
                                        # weigh the same (no one camera defines background); "pooled": real
                                        # and synthetic halves, uniform within each
     shrink: bool = False               # show the background smaller too, as the lights are (data.shrink_prob):
-                                       # sharpness then is a cue for neither class (one seed: docs/findings.md)
+                                       # sharpness then is a cue for neither class (not better over two seeds: docs/findings.md)
     exhaustive: tuple[str, ...] = ()   # label files (of data.labels) that box every light: their false positives
                                        # are background for certain (the synthetic stills always are)
     clean_threshold: float | None = None  # two rounds: a first verifier trained against the exhaustive sources'

@@ -55,11 +55,17 @@ class LightVerifier(CropModel):
 
     def __call__(self, frame: np.ndarray, boxes: np.ndarray) -> np.ndarray:
         boxes = np.asarray(boxes, np.float32).reshape(-1, 4)
-        crops = self.crops(frame, boxes)
-        if self.blur_sigma > 0:
-            for i in np.nonzero(np.maximum(boxes[:, 2] - boxes[:, 0], boxes[:, 3] - boxes[:, 1]) >= self.blur_min_px)[0]:
-                crops[i] = cv2.GaussianBlur(crops[i], (0, 0), self.blur_sigma)
+        crops = low_pass(self.crops(frame, boxes), boxes, self.blur_min_px, self.blur_sigma)
         return self.full_of_crops(crops)[:, 1]
+
+
+def low_pass(crops: np.ndarray, boxes: np.ndarray, min_px: float, sigma: float) -> np.ndarray:
+    """``crops`` (N, S, S, 3), with those of ``boxes`` (N, 4, frame pixels) whose longer side is
+    ``min_px`` or more blurred in place (Gaussian, ``sigma`` crop pixels; 0: none)."""
+    if sigma > 0 and len(crops):
+        for i in np.nonzero(np.maximum(boxes[:, 2] - boxes[:, 0], boxes[:, 3] - boxes[:, 1]) >= min_px)[0]:
+            crops[i] = cv2.GaussianBlur(crops[i], (0, 0), sigma)
+    return crops
 
 
 def fuse(detector_score: np.ndarray, light_prob: np.ndarray) -> np.ndarray:

@@ -133,17 +133,22 @@ def _subset(p: Patches, keep: np.ndarray) -> Patches:
     return Patches([p.images[i] for i in idx], p.boxes[idx], labels, p.heights[idx], p.real[idx])
 
 
+def crop_probability(model: StateNet, crops: np.ndarray) -> np.ndarray:
+    """(N,) the model's probability of a light for each (S, S, 3) BGR crop (eval mode, no grad)."""
+    model.eval()
+    if not len(crops):
+        return np.zeros(0, np.float32)
+    with torch.no_grad():
+        return torch.softmax(model(torch.from_numpy(network_input(crops))), 1)[:, 1].numpy()
+
+
 def light_probability(model: StateNet, p: Patches, size: int, context: float) -> np.ndarray:
     """(N,) the model's probability of a light for each patch's box, on the run-time crop."""
     from tlr.classifier.crops import crop_square
 
-    model.eval()
-    out = []
-    with torch.no_grad():
-        for start in range(0, len(p), 512):
-            crops = np.stack([crop_square(p.images[i], p.boxes[i], size, context)
-                              for i in range(start, min(len(p), start + 512))])
-            out.append(torch.softmax(model(torch.from_numpy(network_input(crops))), 1)[:, 1].numpy())
+    out = [crop_probability(model, np.stack([crop_square(p.images[i], p.boxes[i], size, context)
+                                             for i in range(start, min(len(p), start + 512))]))
+           for start in range(0, len(p), 512)]
     return np.concatenate(out) if out else np.zeros(0, np.float32)
 
 
