@@ -109,7 +109,7 @@ def main() -> None:
     lines = [f"# Cross-domain detection: `{Path(args.model).name}` ({args.name})", "",
              f"Machine: {describe()}; {out['date']}", f"Command: `{out['command']}`",
              f"Operating point: score >= {thr:.2f}; IoU >= 0.5; pyramid: {list(det.pyramid) or 'none'}; verifier: "
-             f"{Path(verifier).name if verifier else 'none'}" + (" (scores are the fused sqrt(detector x verifier))"
+             f"{Path(verifier).name if verifier else 'none'}" + (f" (scores are the fused {det.verifier.fusion.describe()})"
                                                                 if verifier else ""), "",
              "| set | kind | images | lights | P | R | F1 | AP50 | state acc. | R < 16 px | R 16-32 | R > 32 | best F1 (threshold) |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]

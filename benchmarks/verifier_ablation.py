@@ -61,7 +61,8 @@ def training_set(exp):
 
 def candidates(size: int, context: float) -> dict:
     """Per set, per image: labels, don't-care, the shipped detector's boxes at >= 0.2 (labels'
-    pixels) with their scores and ``size`` crops (frame pixels, ``context``)."""
+    pixels) with their scores and ``size`` crops (frame pixels, ``context``), and the scale from
+    frame pixels to the detector's input (``net_scale``: the fusion weighs by size there)."""
     from tlr.classifier.crops import crops_batch
     from tlr.datasets import filter_split, read_dataset
     from tlr.detector.runtime import DetectorRuntime
@@ -79,17 +80,37 @@ def candidates(size: int, context: float) -> dict:
                 d = det.detect_only(frame, 0.2)
                 f = s.width / frame.shape[1]
                 recs.append({"gt": s.boxes, "dontcare": s.dontcare, "xyxy": d.xyxy * f, "frame_xyxy": d.xyxy,
-                             "score": d.score, "crops": crops_batch(frame, d.xyxy.astype(np.float32), size, context)})
+                             "score": d.score, "crops": crops_batch(frame, d.xyxy.astype(np.float32), size, context),
+                             "net_scale": _net_scale(det, frame.shape)})
             out[name] = recs
         with open(path, "wb") as f:
             pickle.dump(out, f, protocol=4)
     with open(path, "rb") as f:
-        return pickle.load(f)
+        out = pickle.load(f)
+    if any("net_scale" not in r for recs in out.values() for r in recs):   # a cache written before the fusion by size
+        from PIL import Image
+
+        from tlr.detector.runtime import DetectorRuntime
+
+        det = DetectorRuntime(threads=1, verifier="none")
+        for name, labels in SETS:
+            for r, s in zip(out[name], filter_split(read_dataset(DATA / labels), "val")):
+                with Image.open(s.image) as im:
+                    r["net_scale"] = _net_scale(det, (im.size[1], im.size[0]))
+        with open(path, "wb") as f:
+            pickle.dump(out, f, protocol=4)
+    return out
 
 
-def score(model, cands: dict, blur: tuple[float, float], threshold: float) -> dict:
-    """P, R, F1 of the fused score at ``threshold`` per set (and recall of lights over 32 px)."""
-    from tlr.classifier.verifier import low_pass
+def _net_scale(det, shape) -> float:
+    """Frame pixels to the detector's input pixels (its letterbox)."""
+    return min(det.input_width / shape[1], det.input_height / shape[0])
+
+
+def score(model, cands: dict, blur: tuple[float, float], threshold: float, fusion=None) -> dict:
+    """P, R, F1 of the fused score (``fusion``: ``tlr.classifier.config.Fusion``, default the
+    geometric mean) at ``threshold`` per set (and recall of lights over 32 px)."""
+    from tlr.classifier.verifier import fuse, low_pass
     from tlr.classifier.verifier_train import crop_probability
     from tlr.eval.detection import match_image
 
@@ -98,7 +119,8 @@ def score(model, cands: dict, blur: tuple[float, float], threshold: float) -> di
         tp = fp = fn = tp32 = fn32 = 0
         for r in recs:
             p = crop_probability(model, low_pass(r["crops"].copy(), r["frame_xyxy"], *blur))
-            fused = np.sqrt(r["score"] * p)
+            b = r["frame_xyxy"]
+            fused = fuse(r["score"], p, np.maximum(b[:, 2] - b[:, 0], b[:, 3] - b[:, 1]) * r["net_scale"], fusion)
             keep = fused >= threshold
             m = match_image(r["xyxy"][keep], fused[keep], r["gt"], r["dontcare"])
             tp += len(m.tp_pred); fp += len(m.fp); fn += len(m.fn_gt)
@@ -113,14 +135,17 @@ def score(model, cands: dict, blur: tuple[float, float], threshold: float) -> di
 def write_table(rows: list[dict], path: Path) -> list[str]:
     lines = ["# Light verifier variants", "", "Command: `python benchmarks/verifier_ablation.py --name NAME --seed S "
              "[--set KEY=VALUE ...] [--blur MIN_PX SIGMA] [--checkpoint PT]` (one row per run); the shipped detector's "
-             "candidates, fused score sqrt(detector x verifier) at the config's operating point.", "",
-             "| variant | seed | verifier | overrides | run-time blur (px, sigma) | background dropped | DTLD val F1 | "
-             "Apollo val F1 | indonesia P / R / F1 | indonesia R > 32 px |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "candidates, fused score (detector^w x verifier^(1-w); fusion: w for small boxes, w for big ones, "
+             "from and to px at the detector's input scale; 0.5 throughout is sqrt(detector x verifier)) at the "
+             "config's operating point.", "",
+             "| variant | seed | verifier | overrides | run-time blur (px, sigma) | fusion | background dropped | DTLD val F1 | "
+             "Apollo val F1 | indonesia P / R / F1 | indonesia R > 32 px |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         x = r["results"]
         i = x["indonesia"]
         lines.append(f"| {r['name']} | {r['seed']} | {('`' + r['checkpoint'] + '`') if r['checkpoint'] else 'trained by this run'} | "
                      f"{' '.join(r['set']) or '-'} | {r['blur'][0]:g}, {r['blur'][1]:g} | "
+                     f"{', '.join(f'{v:.3g}' for v in r.get('fusion', (0.5, 0.5, 32, 128)))} | "
                      f"{r['background_dropped']} | {x['dtld val']['f1']:.3f} | {x['apollo val']['f1']:.3f} | "
                      f"{i['precision']:.3f} / {i['recall']:.3f} / **{i['f1']:.3f}** | {i['recall_over_32']:.3f} |")
     path.write_text("\n".join(lines) + "\n")
@@ -149,8 +174,10 @@ def main() -> None:
     else:
         torch.set_num_threads(exp.train.threads)
         model, _, ck = load_checkpoint(train(exp, patches=training_set(exp)))
-    res = score(model, candidates(exp.data.size, exp.data.context), blur, exp.operating_point)
-    row = {"name": args.name, "seed": args.seed, "set": args.set, "blur": list(blur), "checkpoint": args.checkpoint,
+    f = exp.fusion
+    res = score(model, candidates(exp.data.size, exp.data.context), blur, exp.operating_point, f)
+    row = {"name": args.name, "seed": args.seed, "set": args.set, "blur": list(blur),
+           "fusion": [f.weight, f.weight_big, f.from_px, f.to_px], "checkpoint": args.checkpoint,
            "background_dropped": ck["train_boxes"].get("background_dropped", 0), "results": res,
            "minutes": round((time.time() - start) / 60, 1), "machine": describe(), "date": time.strftime("%Y-%m-%d")}
     out = ROOT / "benchmarks" / "results" / "verifier_ablation.json"

@@ -2,11 +2,18 @@
 # classes (background, light) on 32x32 crops of each detection, trained on the labelled lights of the
 # training sets against the shipped detector's own false positives on them (score >= 0.15).
 #   tlr train-verifier --config configs/verifier.yaml --export src/tlr/models/verifier.onnx
+# (0.10.0's file: v5's checkpoint, trained so, re-exported with this file's run-time settings:
+#   tlr train-verifier --config configs/verifier.yaml --checkpoint runs/verifier_v5/verifier.pt --export src/tlr/models/verifier.onnx)
 # Measured results: src/tlr/models/verifier.md (written by that command), docs/detector.md.
 width: 16
-operating_point: 0.6     # on the fused score sqrt(detector x verifier); chosen on the never-seen sweep
+operating_point: 0.6     # on the fused score (fusion, below); chosen on the never-seen sweep
 blur_min_px: 32          # at run time the crops of boxes this long or longer are low-passed ...
 blur_sigma: 1.0          # ... (sigma in crop pixels): the training lights are softer than a big crisp head
+fusion:                  # the fused score detector^w x verifier^(1-w), by the box's longer side at the detector's input:
+  weight: 0.5            # w up to from_px (the geometric mean) ...
+  weight_big: 0.4        # ... falling log-linearly to this at to_px and over: the detector's real training lights thin
+  from_px: 32            # out over 32 px (29 % of DTLD's) and end at 122, where its score says least; gently, as the
+  to_px: 256             # verifier has seen few big false positives (1/3 at 128 px let some in: docs/detector.md)
 data:
   labels:
     - ../shared/data/dtld/labels.csv

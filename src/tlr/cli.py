@@ -331,12 +331,27 @@ def _args_train_verifier(q) -> None:
     q.add_argument("--out", help="override train.out (checkpoint, log)")
     q.add_argument("--max-steps", type=int, help="stop after this many steps (smoke tests)")
     q.add_argument("--export", help="also export the ONNX model here, with its card (val P/R/F1 with and without it)")
+    q.add_argument("--checkpoint", metavar="PT",
+                   help="export this trained verifier.pt (needs --export) with the config's run-time settings "
+                        "(operating_point, blur, fusion) instead of training; its training settings must be the config's")
 
 
 def cmd_train_verifier(args) -> int:
     from tlr.classifier.config import VerifierExperiment
 
-    return _train_crop_model(args, VerifierExperiment, "tlr.classifier.verifier_train")
+    if not args.checkpoint:
+        return _train_crop_model(args, VerifierExperiment, "tlr.classifier.verifier_train")
+    if not args.export:
+        raise TlrError("--checkpoint exports a trained verifier: give --export OUT.onnx")
+    exp = _experiment(args, VerifierExperiment)
+    try:
+        from tlr.classifier import verifier_train as m
+    except ImportError as e:
+        raise _needs_torch(e) from None
+    report = m.export_onnx(args.checkpoint, args.export, runtime=exp)
+    print(f"wrote {args.export} (ONNX vs PyTorch max abs diff {report['max_abs_diff']:.2e})")
+    print(f"wrote {m.write_card(args.export, exp, args.config, checkpoint=args.checkpoint)}")
+    return 0
 
 
 def _args_export(q) -> None:

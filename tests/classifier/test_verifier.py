@@ -9,6 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
+from tlr.classifier.config import Fusion
 from tlr.classifier.runtime import DEFAULT_CLASSIFIER
 from tlr.classifier.verifier import (
     DEFAULT_VERIFIER,
@@ -19,7 +20,7 @@ from tlr.classifier.verifier import (
 from tlr.detector.runtime import DEFAULT_MODEL, DetectorRuntime
 from tlr.errors import TlrError
 from tlr.synth.heads import HeadStyle, composite, render_head
-from tlr.types import LightState
+from tlr.types import Detections, LightState
 
 shipped = pytest.mark.skipif(not DEFAULT_VERIFIER.exists(), reason="no shipped verifier")
 
@@ -39,9 +40,50 @@ def test_the_fused_score_is_the_geometric_mean_and_the_candidates_can_reach_it()
     assert candidate_threshold(0.1) == 0.05                    # never below the floor
 
 
+def test_the_fused_score_weighs_big_boxes_towards_the_verifier():
+    f = Fusion(weight=0.5, weight_big=1 / 3, from_px=32, to_px=128)
+    assert f.weights(np.array([10.0, 32, 64, 128, 400])) == pytest.approx([0.5, 0.5, 5 / 12, 1 / 3, 1 / 3])
+    # the same detector score 0.3 with a sure verifier: a small box stays under 0.6, a big one passes
+    assert fuse([0.3, 0.3], [1.0, 1.0], np.array([20.0, 200.0]), f) == pytest.approx([0.3 ** 0.5, 0.3 ** (1 / 3)], abs=1e-6)
+    assert candidate_threshold(0.6, f) == pytest.approx(0.6 ** 3)          # the lowest any box may need
+    assert candidate_threshold(0.6, f, np.array([20.0, 200.0])) == pytest.approx([0.36, 0.216])
+    assert fuse([0.36], [1.0], np.array([500.0])) == pytest.approx([0.6])   # the default: the geometric mean
+    with pytest.raises(TlrError, match="fusion"):
+        Fusion(weight_big=1.0)
+
+
+class _Sure:
+    """A verifier sure of every box, with a fusion that trusts it more on big boxes."""
+    operating_point = 0.6
+    fusion = Fusion(weight=0.5, weight_big=1 / 3, from_px=32, to_px=128)
+
+    def __init__(self):
+        self.calls = []
+
+    def __call__(self, frame, boxes):
+        self.calls.append(len(boxes))
+        return np.ones(len(boxes), np.float32)
+
+
+def test_the_runtime_weighs_by_the_size_the_detector_saw(monkeypatch):
+    """Two boxes scored 0.3 by the detector: the 150 px one of a 640x360 frame (240 px at the
+    detector's 1024x576 input) is kept; the 15 px one (24 px there) is not, and is not even
+    verified. In a frame four times as large the same 150 px box is 60 px at the input: dropped."""
+    det = DetectorRuntime(threads=1, verifier="none")
+    det.verifier = _Sure()
+    boxes = np.float32([[100, 100, 105, 115], [300, 50, 350, 200]])
+    monkeypatch.setattr(det, "detect_only", lambda frame, thr: Detections(boxes, np.float32([0.3, 0.3]))[
+        np.nonzero(np.float32([0.3, 0.3]) >= thr)[0]])
+    out = det(np.zeros((360, 640, 3), np.uint8), score_threshold=0.6)
+    assert det.verifier.calls == [1] and len(out) == 1 and out.xyxy[0, 0] == 300
+    assert out.score[0] == pytest.approx(0.3 ** (1 / 3), abs=1e-6) and out.data["detector_score"][0] == pytest.approx(0.3)
+    assert len(det(np.zeros((1440, 2560, 3), np.uint8), score_threshold=0.6)) == 0
+
+
 class _Reject:
     """A verifier that rejects the box at ``bad`` (x centre) and is sure of every other."""
     operating_point = 0.6
+    fusion = Fusion()
 
     def __init__(self, bad_x: float):
         self.bad_x, self.calls = bad_x, []
@@ -147,6 +189,22 @@ def test_train_verifier_export_and_use(tmp_path):
     assert det.score_threshold == 0.55
     out = det(_street())
     assert np.all(out.score >= 0.55) and out.score == pytest.approx(np.sqrt(out.data["detector_score"] * out.data["light_prob"]))
+    # the trained checkpoint exported again with other run-time settings; other training settings are refused
+    again = tmp_path / "again.yaml"
+    again.write_text(CONFIG.format(out=tmp_path / "run").replace("operating_point: 0.55",
+                                                                  "operating_point: 0.5\nfusion: {weight_big: 0.4}"))
+    cmd = [sys.executable, "-m", "tlr.cli", "train-verifier", "--config", str(again),
+           "--checkpoint", str(tmp_path / "run" / "verifier.pt"), "--export", str(tmp_path / "v2.onnx")]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    v2 = LightVerifier(tmp_path / "v2.onnx")
+    assert v2.operating_point == 0.5 and v2.fusion == Fusion(weight_big=0.4) and v.fusion == Fusion()
+    assert "--checkpoint" in (tmp_path / "v2.md").read_text()
+    assert np.array_equal(v2(_street(), out.xyxy), v(_street(), out.xyxy))   # the same weights
+    again.write_text(again.read_text().replace("width: 8", "width: 12"))
+    r = subprocess.run(cmd[:-1] + [str(tmp_path / "v3.onnx")], capture_output=True, text=True, timeout=600)
+    assert r.returncode != 0 and r.stderr.strip().count("\n") == 0 and "width" in r.stderr
+    assert not (tmp_path / "v3.onnx").exists()
 
 
 def _patches(kind: list[str], rng):

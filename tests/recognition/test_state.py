@@ -191,3 +191,51 @@ def test_a_new_green_waits_for_its_confirmation_frames():
     assert out[5][0] is LightState.GREEN and out[6][0] is LightState.GREEN
     f = LightStateFilter(StateConfig(green_confirm_frames=3))
     assert feed(f, [RED])[0][0] is LightState.RED                     # other colours are reported at once
+
+
+def _flashing_with_gaps(config: StateConfig, gaps: dict[int, int]) -> list[bool]:
+    """A yellow flashing at 1 Hz (lit 0.5 s, dark 0.5 s, 30 fps) for 5 s; ``gaps``: first frame ->
+    frames in which the light is not seen at all (its track lost, then resumed: ``note_dark``).
+    Returns, per seen frame, whether it is reported flashing."""
+    f = LightStateFilter(config)
+    out, k = [], 0
+    while k < 150:
+        if k in gaps:
+            f.note_dark(k / 30, (k + gaps[k]) / 30 - 1e-3)
+            k += gaps[k]
+            continue
+        out.append(f.update(k / 30, YELLOW if (k // 15) % 2 == 0 else OFF)[1])
+        k += 1
+    return out
+
+
+def test_a_short_unseen_gap_inside_a_lit_phase_does_not_split_it():
+    """Seen on flashing seed 33: the detector missed a 9 px flashing yellow for 3 frames of a lit
+    phase, its track was resumed, and the gap counted as a dark phase split that lit phase in two,
+    halving the lit time the flashing test asks for. A gap shorter than a dark phase can be at
+    flash_max_hz is not a phase; a long gap (the lamp dark and undetected) still is."""
+    # every lit phase from the second on is missed for 3 frames in its middle (0.1 s)
+    short = {30 * c + 6: 3 for c in range(1, 5)}
+    phase = _flashing_with_gaps(StateConfig(), short)
+    always = _flashing_with_gaps(StateConfig(flash_unseen_dark="always"), short)
+    plain = _flashing_with_gaps(StateConfig(), {})
+    onset = plain.index(True)
+    assert all(plain[onset:]) and all(phase[onset:])     # from the same frame on (3 earlier frames were unseen)
+    assert not all(always[-30:])                         # split lit phases: too little lit time, flashing lost
+    # the whole dark phase missed (the detector blind in it): 0.5 s gaps are dark phases, flashing is kept
+    blind = _flashing_with_gaps(StateConfig(), {30 * c + 15: 15 for c in range(5)})
+    assert sum(blind[-30:]) >= 25
+
+
+def test_a_lit_run_as_long_as_a_phase_is_a_phase_at_30_fps():
+    """Three frames at 30 fps last flash_min_phase_s (0.1 s) to the frame, but in floating point
+    2/30 + 1/30 came out under 0.1, so every 3-frame lit run was merged away as a misreading
+    (flashing seeds 32 and 33 with the real detector: flashing on 70 % and 33 % of the frames,
+    95 % and 100 % once such runs count)."""
+    for start in (0, 2, 3, 6):   # where the runs fall on the frame clock decides the rounding (2 and 6 failed)
+        f = LightStateFilter(StateConfig(flash_min_lit_share=0.05))
+        out = feed(f, [OFF] * start + ([YELLOW] * 3 + [OFF] * 27) * 4)
+        assert out[-1][1] and f.state is LightState.YELLOW, start
+    f = LightStateFilter(StateConfig(flash_min_lit_share=0.05))
+    out = feed(f, ([YELLOW] * 2 + [OFF] * 28) * 4)              # two frames: still a misreading, OFF
+    assert not any(fl for _, fl, _ in out)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from tlr.errors import TlrError
 
 
@@ -102,6 +104,46 @@ class VerifierNegatives:
 
 
 @dataclass(frozen=True)
+class Fusion:
+    """How the light verifier's probability ``p`` and the detector's score ``d`` are fused: the
+    detector's weight ``w`` in ``d**w x p**(1 - w)`` is ``weight`` for boxes whose longer side at
+    the detector's input scale is at most ``from_px``, ``weight_big`` from ``to_px`` on, log-linear
+    between (``weight_big == weight``: one weight for every size; 0.5: the geometric mean). A
+    run-time setting written into the model (``tlr_fusion``), not a training one."""
+
+    weight: float = 0.5
+    weight_big: float = 0.5
+    from_px: float = 32.0
+    to_px: float = 128.0
+
+    def __post_init__(self):
+        if not (0 < self.weight < 1 and 0 < self.weight_big < 1):
+            raise TlrError(f"fusion weights must be in (0, 1), got {self.weight} and {self.weight_big}")
+        if not 0 < self.from_px < self.to_px:
+            raise TlrError(f"fusion sizes must satisfy 0 < from_px < to_px, got {self.from_px} and {self.to_px}")
+
+    def weights(self, size: np.ndarray | None) -> np.ndarray | float:
+        """``w`` for boxes of longer side ``size`` (network pixels); None: ``weight``."""
+        if size is None or self.weight_big == self.weight:
+            return self.weight
+        x = np.clip(np.log(np.maximum(np.asarray(size, np.float64), 1e-6) / self.from_px)
+                    / np.log(self.to_px / self.from_px), 0.0, 1.0)
+        return self.weight + (self.weight_big - self.weight) * x
+
+    def lowest_weight(self) -> float:
+        return min(self.weight, self.weight_big)
+
+    def describe(self) -> str:
+        """The fused score, in words."""
+        if self.weight_big == self.weight:
+            return "sqrt(detector score x light probability)" if self.weight == 0.5 else \
+                f"detector score^{self.weight:g} x light probability^{1 - self.weight:g}"
+        return (f"detector score^w x light probability^(1 - w), w = {self.weight:g} for boxes up to {self.from_px:g} px "
+                f"long at the detector's input scale, falling log-linearly to {self.weight_big:.3g} at {self.to_px:g} px "
+                "and over")
+
+
+@dataclass(frozen=True)
 class VerifierExperiment:
     """The light verifier (``tlr train-verifier``): the classifier's network with two classes,
     background and light, on the same crops, trained on labelled lights against a detector's own
@@ -115,6 +157,7 @@ class VerifierExperiment:
     blur_sigma: float = 0.0            # frame pixels is low-passed with a Gaussian of this sigma (crop pixels;
                                        # 0: never): the training lights are softer than a big, crisp head's crop
                                        # (docs/detector.md)
+    fusion: Fusion = field(default_factory=Fusion)   # the detector's weight in the fused score, by box size
     data: ClassifierData = field(default_factory=ClassifierData)
     negatives: VerifierNegatives = field(default_factory=VerifierNegatives)
     train: ClassifierTrainConfig = field(default_factory=ClassifierTrainConfig)

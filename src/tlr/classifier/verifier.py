@@ -9,10 +9,15 @@ construction, as in a two-stage detector's per-box head. It is the state classif
 with two classes (background, light), trained on the labelled lights of the training sets
 against that detector's own false positives on them (``tlr train-verifier``).
 
-The two opinions are fused as the geometric mean ``sqrt(detector score x light probability)``:
-a box must satisfy both, and either can be confident enough to carry a doubtful other. With the
-fused threshold ``t``, a candidate needs a detector score of at least ``t**2``, so the detector
-runs at that threshold and nothing the fusion could keep is lost.
+The two opinions are fused as a weighted geometric mean ``d**w x p**(1 - w)`` (``d`` the
+detector's score, ``p`` the light probability): a box must satisfy both, and either can be
+confident enough to carry a doubtful other. For boxes of the size the detector's training lights
+have, ``w`` is 1/2 (the plain geometric mean); a model may ask (``tlr_fusion``) for the detector's
+weight to fall, log-linearly in the box's longer side *at the detector's input scale*, to a lower
+weight for boxes beyond its training lights' sizes, where its score says least and the verifier
+still sees the box at its one size. With the fused threshold ``t``, a candidate needs a detector
+score of at least ``t**(1/w)``, so the detector runs at the lowest of those thresholds and
+nothing the fusion could keep is lost.
 
 A model may ask for the crops of big boxes to be low-passed (``tlr_blur``: longer side in frame
 pixels, Gaussian sigma in crop pixels): its training lights are softer than a big, crisp head's
@@ -28,6 +33,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from tlr.classifier.config import Fusion
 from tlr.classifier.runtime import CropModel
 from tlr.errors import TlrError
 
@@ -52,6 +58,8 @@ class LightVerifier(CropModel):
         self.operating_point = float(self.meta["tlr_operating_point"])
         #: (longer side in frame pixels, sigma in crop pixels): big boxes' crops are low-passed
         self.blur_min_px, self.blur_sigma = (float(v) for v in self.meta.get("tlr_blur", (0.0, 0.0)))
+        #: the detector's weight in the fused score by box size (older models: the geometric mean)
+        self.fusion = Fusion(*self.meta["tlr_fusion"]) if "tlr_fusion" in self.meta else Fusion()
 
     def __call__(self, frame: np.ndarray, boxes: np.ndarray) -> np.ndarray:
         boxes = np.asarray(boxes, np.float32).reshape(-1, 4)
@@ -68,11 +76,20 @@ def low_pass(crops: np.ndarray, boxes: np.ndarray, min_px: float, sigma: float) 
     return crops
 
 
-def fuse(detector_score: np.ndarray, light_prob: np.ndarray) -> np.ndarray:
-    """The fused score: the geometric mean of the detector's score and the verifier's probability."""
-    return np.sqrt(np.asarray(detector_score, np.float32) * np.asarray(light_prob, np.float32))
+def fuse(detector_score: np.ndarray, light_prob: np.ndarray, size: np.ndarray | None = None,
+         fusion: Fusion | None = None) -> np.ndarray:
+    """The fused score ``d**w x p**(1 - w)`` of boxes of longer side ``size`` (network pixels; the
+    default ``Fusion``, or no size: the geometric mean ``sqrt(d x p)``)."""
+    d = np.asarray(detector_score, np.float64)
+    p = np.asarray(light_prob, np.float64)
+    w = (fusion or Fusion()).weights(size)
+    return (d ** w * p ** (1 - w)).astype(np.float32)
 
 
-def candidate_threshold(fused_threshold: float) -> float:
-    """The detector score a box needs for its fused score to reach ``fused_threshold``."""
-    return max(MIN_CANDIDATE_SCORE, fused_threshold ** 2)
+def candidate_threshold(fused_threshold: float, fusion: Fusion | None = None, size: np.ndarray | None = None):
+    """The detector score a box needs for its fused score to reach ``fused_threshold`` (boxes of
+    ``size``, network pixels; no size: the lowest over every size)."""
+    f = fusion or Fusion()
+    w = f.lowest_weight() if size is None else f.weights(size)
+    return np.maximum(MIN_CANDIDATE_SCORE, fused_threshold ** (1.0 / np.asarray(w, np.float64))) if size is not None \
+        else max(MIN_CANDIDATE_SCORE, fused_threshold ** (1.0 / w))

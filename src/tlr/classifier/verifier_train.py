@@ -270,14 +270,46 @@ def load_checkpoint(path: str | Path) -> tuple[StateNet, VerifierExperiment, dic
     return load_weights(StateNet(exp.width, len(CLASS_NAMES)), ck["model"], path), exp, ck
 
 
-def export_onnx(checkpoint: str | Path, out: str | Path) -> dict:
+#: the settings of a verifier that only act at run time: a trained checkpoint can be exported
+#: with other values of them (``tlr train-verifier --checkpoint``)
+RUNTIME_FIELDS = ("operating_point", "blur_min_px", "blur_sigma", "fusion")
+
+
+def _training_differences(a: VerifierExperiment, b: VerifierExperiment) -> list[str]:
+    """The training settings (not ``RUNTIME_FIELDS``, nor where the run wrote or how many threads
+    it used) in which ``a`` and ``b`` differ, dotted."""
+    def flat(x, prefix=""):
+        out = {}
+        for k, v in x.items():
+            if isinstance(v, dict):
+                out.update(flat(v, f"{prefix}{k}."))
+            else:
+                out[f"{prefix}{k}"] = list(v) if isinstance(v, tuple) else v
+        return out
+    skip = set(RUNTIME_FIELDS) | {"train.out", "train.threads"}
+    fa, fb = flat(asdict(a)), flat(asdict(b))
+    return sorted(k for k in fa.keys() | fb.keys()
+                  if k not in skip and not any(k.startswith(f + ".") for f in skip) and fa.get(k) != fb.get(k))
+
+
+def export_onnx(checkpoint: str | Path, out: str | Path, runtime: VerifierExperiment | None = None) -> dict:
     """ONNX with a dynamic batch axis and metadata (``tlr_format``, ``tlr_input_size``,
-    ``tlr_context``, ``tlr_class_names``, ``tlr_operating_point``, ``tlr_blur``, ``tlr_detector``,
-    ``tlr_config``), checked against PyTorch."""
+    ``tlr_context``, ``tlr_class_names``, ``tlr_operating_point``, ``tlr_blur``, ``tlr_fusion``,
+    ``tlr_detector``, ``tlr_config``), checked against PyTorch. ``runtime``: an experiment whose
+    run-time settings (``RUNTIME_FIELDS``) replace the checkpoint's; its training settings must be
+    the checkpoint's (refused in one line naming those that differ)."""
     model, exp, ck = load_checkpoint(checkpoint)
+    if runtime is not None:
+        diff = _training_differences(exp, runtime)
+        if diff:
+            raise TlrError(f"{checkpoint}: trained with other settings than the config ({', '.join(diff[:6])}"
+                           f"{', ...' if len(diff) > 6 else ''}); only {', '.join(RUNTIME_FIELDS)} may differ")
+        exp = replace(exp, **{k: getattr(runtime, k) for k in RUNTIME_FIELDS})
+    f = exp.fusion
     meta = {"tlr_format": VERIFIER_FORMAT, "tlr_input_size": exp.data.size, "tlr_context": exp.data.context,
             "tlr_class_names": list(CLASS_NAMES), "tlr_operating_point": exp.operating_point,
             "tlr_blur": [exp.blur_min_px, exp.blur_sigma],
+            "tlr_fusion": [f.weight, f.weight_big, f.from_px, f.to_px],
             "tlr_detector": ck["detector"], "tlr_train_boxes": ck["train_boxes"], "tlr_config": asdict(exp),
             "tlr_code_version": __version__}
     return export_crop_net(model, exp.data.size, meta, out, "verifier")
@@ -292,9 +324,11 @@ def _cleaning(exp: VerifierExperiment, meta: dict) -> str:
             f"({sure}) called lights at >= {exp.negatives.clean_threshold} (lights the labels left out)")
 
 
-def write_card(model_path: str | Path, exp: VerifierExperiment, config_path: str | Path, out: str | None = None) -> Path:
+def write_card(model_path: str | Path, exp: VerifierExperiment, config_path: str | Path, out: str | None = None,
+               checkpoint: str | Path | None = None) -> Path:
     """``<model>.md`` beside the model: command, data, and the detector's precision, recall and
-    F1 on the val sets with and without the verifier, each at its own operating point."""
+    F1 on the val sets with and without the verifier, each at its own operating point.
+    ``checkpoint``: the model was exported from it (``--checkpoint``), not trained by the command."""
     from tlr.detector.runtime import DetectorRuntime
     from tlr.eval.detection import evaluate_detector
 
@@ -303,11 +337,15 @@ def write_card(model_path: str | Path, exp: VerifierExperiment, config_path: str
     alone = DetectorRuntime(exp.negatives.detector, threads=exp.train.threads, verifier="none")
     both = DetectorRuntime(exp.negatives.detector, threads=exp.train.threads, verifier=model_path)
     lines = [f"# Light verifier `{model_path.name}`", "",
-             f"Command: `tlr train-verifier --config {config_path}{f' --out {out}' if out else ''} --export {model_path}`", "",
+             (f"Command: `tlr train-verifier --config {config_path}{f' --out {out}' if out else ''} --export {model_path}`"
+              if checkpoint is None else
+              f"Commands: `tlr train-verifier --config {config_path} --out {Path(checkpoint).parent}` (training), then "
+              f"`tlr train-verifier --config {config_path} --checkpoint {checkpoint} --export {model_path}` (this file: "
+              f"the checkpoint's weights with the config's run-time settings, {', '.join(RUNTIME_FIELDS)})"), "",
              f"The state classifier's network ({sum(p.numel() for p in StateNet(exp.width, 2).parameters()):,} "
              f"parameters) with two classes, on {exp.data.size}x{exp.data.size} crops ({exp.data.context}x the box's "
-             f"longer side); {model_path.stat().st_size / 1e6:.2f} MB. Fused score sqrt(detector score x light "
-             f"probability), operating point {exp.operating_point} (chosen on the never-seen set: docs/detector.md).", "",
+             f"longer side); {model_path.stat().st_size / 1e6:.2f} MB. Fused score {exp.fusion.describe()}, "
+             f"operating point {exp.operating_point} (chosen on the never-seen set: docs/detector.md).", "",
              f"Trained on {meta['tlr_train_boxes']['light']} lights ({meta['tlr_train_boxes']['light_real']} real) and "
              f"{meta['tlr_train_boxes']['background']} background boxes ({meta['tlr_train_boxes']['background_real']} "
              f"real): the false positives at score >= {exp.negatives.score_threshold} of `{meta['tlr_detector']['file']}` "

@@ -79,6 +79,7 @@ state:
   green_confirm_frames: 3   # a light newly reported GREEN only after 3 observed frames in a row read green
   flash_min_lit_share: 0.25 # flashing: lit phases last at least this share of the period
   flash_min_phase_s: 0.1    # shorter lit or dark runs are misread frames, merged away before counting phases
+  flash_unseen_dark: phase  # a gap the light was not seen in is dark only if as long as a dark phase can be (0.2 s)
 detect_every: 3            # every-frame mode: detect every 3rd frame ...
 detect_hz: 10.0            # ... or sooner, 1/10 s after the last detection (a 10 fps source: every frame; 0: off)
 live_detect_every: 8       # live mode: detect the newest frame after every 8 frames tracked

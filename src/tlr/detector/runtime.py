@@ -154,11 +154,20 @@ class DetectorRuntime:
         thr = self.score_threshold if score_threshold is None else score_threshold
         if self.verifier is None:
             return self.detect_only(frame, thr)
-        dets = self.detect_only(frame, candidate_threshold(thr))
+        fusion = self.verifier.fusion
+        dets = self.detect_only(frame, candidate_threshold(thr, fusion))
         if not len(dets):
             return dets
+        # box sizes at the detector's input scale: the fusion's weight follows what the detector saw
+        size = np.maximum(dets.xyxy[:, 2] - dets.xyxy[:, 0], dets.xyxy[:, 3] - dets.xyxy[:, 1]) * \
+            min(self.input_width / frame.shape[1], self.input_height / frame.shape[0])
+        if fusion.weight_big != fusion.weight:   # only the boxes whose fused score can reach thr
+            keep = dets.score >= candidate_threshold(thr, fusion, size)
+            dets, size = dets[np.nonzero(keep)[0]], size[keep]
+            if not len(dets):
+                return dets
         prob = self.verifier(frame, dets.xyxy)
-        fused = fuse(dets.score, prob)
+        fused = fuse(dets.score, prob, size, fusion)
         dets.data["detector_score"], dets.data["light_prob"] = dets.score, prob
         dets.score = fused
         order = np.argsort(-fused, kind="stable")

@@ -19,6 +19,7 @@ from tlr.errors import TlrError
 from tlr.types import LightState
 
 _CLASS_STATE = (LightState.RED, LightState.YELLOW, LightState.GREEN, LightState.OFF)
+_UNSEEN = 4   # the flashing history's mark of a gap with no reading (note_dark): dark, or a missed lit frame
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,12 @@ class StateConfig:
     flash_min_lit_share: float = 0.25  # lit phases must last this share of the period on average
     flash_min_phase_s: float = 0.1   # shorter lit or dark runs inside the history are misreadings, not phases
                                      # (a lamp flashing at up to flash_max_hz is lit and dark 0.2 s each)
+    flash_unseen_dark: str = "phase"  # a gap in which the light was not seen at all (its track lost, then
+                                     # resumed: ``note_dark``) counts as dark ... "phase": only if it is as long
+                                     # as a dark phase can be at flash_max_hz (1 / (2 x flash_max_hz), 0.2 s):
+                                     # a shorter one is a detector's miss inside a lit phase, which would split it
+                                     # in two (synthetic flashing seed 33: flashing from 9.5 s, not 8.8 s);
+                                     # "always": every gap is dark
     flash_colour_change_s: float = 0.5   # a lit colour read on every frame for this long (no dark reading) that
                                      # is not the one lit before starts the flashing history afresh: a flashing
                                      # yellow that turns steady red is red after this, not when red outnumbers
@@ -56,7 +63,8 @@ class StateConfig:
                                      # 1.0 or more: the usual hysteresis
 
     def validate(self) -> None:
-        require(self, yellow_after_red=("hold_red", "red_yellow", "allow"), green_after_yellow=("hold", "allow"), smoothing="0..1", switch_margin=">=0",
+        require(self, yellow_after_red=("hold_red", "red_yellow", "allow"), green_after_yellow=("hold", "allow"),
+                flash_unseen_dark=("phase", "always"), smoothing="0..1", switch_margin=">=0",
                 switch_frames=">=1", hold_s=">=0", green_hold_s=">=0", flash_window_s=">0", flash_min_hz=">0",
                 flash_max_hz=">0", flash_min_cycles=">=1", flash_min_lit_share="0..1", flash_min_phase_s=">=0",
                 flash_colour_change_s=">=0",
@@ -78,7 +86,8 @@ class LightStateFilter:
         self._pending_frames = 0
         self._green_run = 0                     # observed frames in a row whose reading is green
         self._last_seen: float | None = None
-        self._history: deque[tuple[float, int]] = deque()   # (t, lit class or OFF) per observed frame
+        self._history: deque[tuple[float, int]] = deque()   # (t, lit class or OFF) per observed frame, and
+                                                             # (t, UNSEEN) at both ends of a gap (note_dark)
         self.red_yellow: float | None = None   # smoothed share of red+amber in the classifier's red
         self._lit_run: tuple[int, float] | None = None   # (lit class, time of its first reading in a row)
         self._lit_colour: int | None = None     # the last lit class read steadily for flash_colour_change_s, or flashing
@@ -91,22 +100,27 @@ class LightStateFilter:
             self._history.popleft()
         if len(self._history) < 4:
             return None
-        segments = []  # (is_lit, start, end)
+        segments = []  # (is_lit, start, end, seen: a reading in it, not only a gap)
         for ts, k in self._history:
-            lit = k != 3
+            lit = k not in (3, _UNSEEN)
             if segments and segments[-1][0] == lit:
                 segments[-1][2] = ts
+                segments[-1][3] = segments[-1][3] or k != _UNSEEN
             else:
-                segments.append([lit, ts, ts])
+                segments.append([lit, ts, ts, k != _UNSEEN])
         if len(segments) < 2 * c.flash_min_cycles:   # a steady light (merging only removes runs)
             return None
         dt = float(np.median(np.diff([ts for ts, _ in self._history])))
         # a run shorter than a phase can be, between two runs of the other kind, is a misread
-        # frame or two (a dark lamp read green, a lit one read off), not a phase: merged away
+        # frame or two (a dark lamp read green, a lit one read off), not a phase: merged away;
+        # so is a gap with no reading shorter than a dark phase can be (flash_unseen_dark)
+        unseen_min = 0.5 / c.flash_max_hz if c.flash_unseen_dark == "phase" else 0.0
         i = 1
         while i < len(segments) - 1:
-            if segments[i][2] - segments[i][1] + dt < c.flash_min_phase_s:
+            length = segments[i][2] - segments[i][1] + dt + 1e-6   # a run exactly that long is a phase
+            if length < c.flash_min_phase_s or (not segments[i][3] and length < unseen_min):
                 segments[i - 1][2] = segments[i + 1][2]
+                segments[i - 1][3] = segments[i - 1][3] or segments[i + 1][3]
                 del segments[i:i + 2]
                 i = max(1, i - 1)
             else:
@@ -127,7 +141,7 @@ class LightStateFilter:
         lit_time = float(np.mean([s[2] - s[1] + dt for s in lit_segments]))
         if lit_time < c.flash_min_lit_share * period:
             return None
-        lit_classes = [k for _, k in self._history if k != 3]
+        lit_classes = [k for _, k in self._history if k not in (3, _UNSEEN)]
         lit = int(np.bincount(lit_classes, minlength=3).argmax())
         # only yellow and red are flashing signals; a green that blinks is not reported as such
         # (and never as a flashing GREEN: a stale permissive colour is the worst error)
@@ -155,8 +169,8 @@ class LightStateFilter:
         place: the gap enters the history as dark (its track was lost because the lamps went
         dark), so a flashing cycle whose dark phases the detector missed is still one history."""
         if t_to > t_from:
-            self._history.append((t_from, 3))
-            self._history.append((t_to, 3))
+            self._history.append((t_from, _UNSEEN))
+            self._history.append((t_to, _UNSEEN))
 
     # -- the update ----------------------------------------------------------------------
     def _shown(self, state: LightState) -> LightState:
