@@ -109,8 +109,8 @@ def main() -> None:
     lines = [f"# Cross-domain detection: `{Path(args.model).name}` ({args.name})", "",
              f"Machine: {describe()}; {out['date']}", f"Command: `{out['command']}`",
              f"Operating point: score >= {thr:.2f}; IoU >= 0.5; pyramid: {list(det.pyramid) or 'none'}; verifier: "
-             f"{Path(verifier).name if verifier else 'none'}" + (f" (scores are the fused {det.verifier.fusion.describe()})"
-                                                                if verifier else ""), "",
+             f"{Path(verifier).name if verifier else 'none'}" + (f" (scores are the fused {det.verifier.fusion.describe()}; "
+                                                                 f"{det.verifier.zoom.describe()})" if verifier else ""), "",
              "| set | kind | images | lights | P | R | F1 | AP50 | state acc. | R < 16 px | R 16-32 | R > 32 | best F1 (threshold) |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     fmt = lambda v: "-" if v is None else f"{v:.3f}"

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from tlr.classifier.config import Fusion
+from tlr.classifier.config import Fusion, Zoom
 from tlr.classifier.runtime import DEFAULT_CLASSIFIER
 from tlr.classifier.verifier import (
     DEFAULT_VERIFIER,
@@ -78,6 +78,31 @@ def test_the_runtime_weighs_by_the_size_the_detector_saw(monkeypatch):
     assert det.verifier.calls == [1] and len(out) == 1 and out.xyxy[0, 0] == 300
     assert out.score[0] == pytest.approx(0.3 ** (1 / 3), abs=1e-6) and out.data["detector_score"][0] == pytest.approx(0.3)
     assert len(det(np.zeros((1440, 2560, 3), np.uint8), score_threshold=0.6)) == 0
+
+
+def test_big_candidates_get_a_second_look_in_a_window(monkeypatch):
+    """A 150 px candidate (240 px at the detector's input) scored 0.15, too low to pass, is looked
+    at again in a window where the detector boxes it at 0.9: that box is kept, and another box of
+    the window that does not overlap the candidate is not. A 15 px candidate gets no window; the
+    windows use their own compiled requests (not the tracking thread's)."""
+    det = DetectorRuntime(threads=1, verifier="none")
+    det.verifier = _Sure()
+    det.verifier.zoom = Zoom(min_px=64, min_score=0.1, context=3.0, size=128, max_windows=8)
+    boxes = np.float32([[100, 100, 105, 115], [300, 50, 350, 200]])
+    monkeypatch.setattr(det, "detect_only", lambda frame, thr: Detections(boxes, np.float32([0.15, 0.15]))[
+        np.nonzero(np.float32([0.15, 0.15]) >= thr)[0]])
+    calls = []
+
+    def windows(frame, b, size, context, thr, zoom, small, requests):
+        calls.append((b.copy(), size, context, requests is det._zoom_req))
+        # the head boxed well, and something else the window shows beside it: only the first refines
+        return [Detections(np.float32([[302, 48, 352, 204], [200, 60, 230, 150]]), np.float32([0.9, 0.95]))]
+    monkeypatch.setattr(det, "_windows", windows)
+    out = det(np.zeros((360, 640, 3), np.uint8), score_threshold=0.6)
+    assert len(calls) == 1 and np.array_equal(calls[0][0], boxes[1:]) and calls[0][1:] == (128, 3.0, True)
+    assert len(out) == 1 and out.xyxy[0, 0] == 302 and out.score[0] > 0.9
+    det.verifier.zoom = Zoom()                                  # off: no window, and nothing reaches 0.6
+    assert len(det(np.zeros((360, 640, 3), np.uint8), score_threshold=0.6)) == 0 and len(calls) == 1
 
 
 class _Reject:

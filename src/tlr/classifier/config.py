@@ -144,6 +144,38 @@ class Fusion:
 
 
 @dataclass(frozen=True)
+class Zoom:
+    """A second look at big candidates (ours; an image pyramid per box, as SNIP sees each object at
+    the scales it was trained on): the detector runs again on a window around each candidate whose
+    longer side at its input is at least ``min_px`` (and whose score is at least ``min_score``; the
+    ``max_windows`` best a frame), ``context`` times that side, resized to ``size`` network pixels,
+    so the head is seen at about ``size / context`` pixels, where the detector's training lights
+    are; its boxes there are verified and fused like the others. ``min_px`` 0: off. A run-time
+    setting written into the model (``tlr_zoom``)."""
+
+    min_px: float = 0.0
+    min_score: float = 0.1
+    context: float = 3.0
+    size: int = 128
+    max_windows: int = 8
+
+    def __post_init__(self):
+        if self.min_px < 0 or not 0 < self.min_score < 1 or self.context < 1 or self.max_windows < 1:
+            raise TlrError(f"zoom: min_px >= 0, 0 < min_score < 1, context >= 1 and max_windows >= 1 are needed, got "
+                           f"{self.min_px}, {self.min_score}, {self.context} and {self.max_windows}")
+        if self.size <= 0 or self.size % 32:
+            raise TlrError(f"zoom.size must be a positive multiple of 32, got {self.size}")
+
+    def describe(self) -> str:
+        """The second look, in words."""
+        if self.min_px <= 0:
+            return "no second look at big candidates"
+        return (f"candidates at least {self.min_px:g} px long at the detector's input and scored {self.min_score:g} or "
+                f"more (the {self.max_windows} best a frame) are detected again in a window {self.context:g} times "
+                f"their size, resized to {self.size} px, and the window's boxes that overlap them are verified too")
+
+
+@dataclass(frozen=True)
 class VerifierExperiment:
     """The light verifier (``tlr train-verifier``): the classifier's network with two classes,
     background and light, on the same crops, trained on labelled lights against a detector's own
@@ -158,6 +190,7 @@ class VerifierExperiment:
                                        # 0: never): the training lights are softer than a big, crisp head's crop
                                        # (docs/detector.md)
     fusion: Fusion = field(default_factory=Fusion)   # the detector's weight in the fused score, by box size
+    zoom: Zoom = field(default_factory=Zoom)         # a second look at big candidates in windows (off by default)
     data: ClassifierData = field(default_factory=ClassifierData)
     negatives: VerifierNegatives = field(default_factory=VerifierNegatives)
     train: ClassifierTrainConfig = field(default_factory=ClassifierTrainConfig)

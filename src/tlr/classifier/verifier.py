@@ -33,7 +33,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from tlr.classifier.config import Fusion
+from tlr.classifier.config import Fusion, Zoom
 from tlr.classifier.runtime import CropModel
 from tlr.errors import TlrError
 
@@ -60,6 +60,8 @@ class LightVerifier(CropModel):
         self.blur_min_px, self.blur_sigma = (float(v) for v in self.meta.get("tlr_blur", (0.0, 0.0)))
         #: the detector's weight in the fused score by box size (older models: the geometric mean)
         self.fusion = Fusion(*self.meta["tlr_fusion"]) if "tlr_fusion" in self.meta else Fusion()
+        #: the second look at big candidates (older models: none)
+        self.zoom = Zoom(**self.meta["tlr_zoom"]) if "tlr_zoom" in self.meta else Zoom()
 
     def __call__(self, frame: np.ndarray, boxes: np.ndarray) -> np.ndarray:
         boxes = np.asarray(boxes, np.float32).reshape(-1, 4)

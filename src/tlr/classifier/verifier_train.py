@@ -272,7 +272,7 @@ def load_checkpoint(path: str | Path) -> tuple[StateNet, VerifierExperiment, dic
 
 #: the settings of a verifier that only act at run time: a trained checkpoint can be exported
 #: with other values of them (``tlr train-verifier --checkpoint``)
-RUNTIME_FIELDS = ("operating_point", "blur_min_px", "blur_sigma", "fusion")
+RUNTIME_FIELDS = ("operating_point", "blur_min_px", "blur_sigma", "fusion", "zoom")
 
 
 def _training_differences(a: VerifierExperiment, b: VerifierExperiment) -> list[str]:
@@ -294,7 +294,7 @@ def _training_differences(a: VerifierExperiment, b: VerifierExperiment) -> list[
 
 def export_onnx(checkpoint: str | Path, out: str | Path, runtime: VerifierExperiment | None = None) -> dict:
     """ONNX with a dynamic batch axis and metadata (``tlr_format``, ``tlr_input_size``,
-    ``tlr_context``, ``tlr_class_names``, ``tlr_operating_point``, ``tlr_blur``, ``tlr_fusion``,
+    ``tlr_context``, ``tlr_class_names``, ``tlr_operating_point``, ``tlr_blur``, ``tlr_fusion``, ``tlr_zoom``,
     ``tlr_detector``, ``tlr_config``), checked against PyTorch. ``runtime``: an experiment whose
     run-time settings (``RUNTIME_FIELDS``) replace the checkpoint's; its training settings must be
     the checkpoint's (refused in one line naming those that differ)."""
@@ -309,7 +309,7 @@ def export_onnx(checkpoint: str | Path, out: str | Path, runtime: VerifierExperi
     meta = {"tlr_format": VERIFIER_FORMAT, "tlr_input_size": exp.data.size, "tlr_context": exp.data.context,
             "tlr_class_names": list(CLASS_NAMES), "tlr_operating_point": exp.operating_point,
             "tlr_blur": [exp.blur_min_px, exp.blur_sigma],
-            "tlr_fusion": [f.weight, f.weight_big, f.from_px, f.to_px],
+            "tlr_fusion": [f.weight, f.weight_big, f.from_px, f.to_px], "tlr_zoom": asdict(exp.zoom),
             "tlr_detector": ck["detector"], "tlr_train_boxes": ck["train_boxes"], "tlr_config": asdict(exp),
             "tlr_code_version": __version__}
     return export_crop_net(model, exp.data.size, meta, out, "verifier")
@@ -344,8 +344,8 @@ def write_card(model_path: str | Path, exp: VerifierExperiment, config_path: str
               f"the checkpoint's weights with the config's run-time settings, {', '.join(RUNTIME_FIELDS)})"), "",
              f"The state classifier's network ({sum(p.numel() for p in StateNet(exp.width, 2).parameters()):,} "
              f"parameters) with two classes, on {exp.data.size}x{exp.data.size} crops ({exp.data.context}x the box's "
-             f"longer side); {model_path.stat().st_size / 1e6:.2f} MB. Fused score {exp.fusion.describe()}, "
-             f"operating point {exp.operating_point} (chosen on the never-seen set: docs/detector.md).", "",
+             f"longer side); {model_path.stat().st_size / 1e6:.2f} MB. Fused score {exp.fusion.describe()}; "
+             f"{exp.zoom.describe()}; operating point {exp.operating_point} (chosen on the never-seen set: docs/detector.md).", "",
              f"Trained on {meta['tlr_train_boxes']['light']} lights ({meta['tlr_train_boxes']['light_real']} real) and "
              f"{meta['tlr_train_boxes']['background']} background boxes ({meta['tlr_train_boxes']['background_real']} "
              f"real): the false positives at score >= {exp.negatives.score_threshold} of `{meta['tlr_detector']['file']}` "

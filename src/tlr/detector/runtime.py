@@ -10,8 +10,21 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from tlr.classifier.verifier import DEFAULT_VERIFIER, LightVerifier, candidate_threshold, fuse
-from tlr.detector.postprocess import Letterbox, Window, candidates, postprocess, select, to_input_tensor
+from tlr.boxes import nms
+from tlr.classifier.verifier import (
+    DEFAULT_VERIFIER,
+    LightVerifier,
+    candidate_threshold,
+    fuse,
+)
+from tlr.detector.postprocess import (
+    Letterbox,
+    Window,
+    candidates,
+    postprocess,
+    select,
+    to_input_tensor,
+)
 from tlr.errors import TlrError
 from tlr.io.models import read_tlr_onnx
 from tlr.types import Detections
@@ -60,6 +73,7 @@ class DetectorRuntime:
         # windows around tracked lights need a model exported with dynamic axes (tlr export does)
         self.roi_capable = not all(isinstance(d, int) for d in dims)
         self._roi = {}     # window size -> (infer request, outputs) of its windows model, compiled on first use
+        self._zoom_req = {}   # the same for the zoom's windows (the detection thread's; _roi is the tracking thread's)
         self.input_width, self.input_height = meta["tlr_input_size"]
         self.strides = tuple(meta["tlr_strides"])
         self.class_names = meta["tlr_class_names"]
@@ -154,24 +168,53 @@ class DetectorRuntime:
         thr = self.score_threshold if score_threshold is None else score_threshold
         if self.verifier is None:
             return self.detect_only(frame, thr)
-        fusion = self.verifier.fusion
-        dets = self.detect_only(frame, candidate_threshold(thr, fusion))
+        fusion, zoom = self.verifier.fusion, getattr(self.verifier, "zoom", None)
+        zooming = zoom is not None and zoom.min_px > 0
+        cand_thr = candidate_threshold(thr, fusion)
+        dets = self.detect_only(frame, min(cand_thr, zoom.min_score) if zooming else cand_thr)
         if not len(dets):
             return dets
         # box sizes at the detector's input scale: the fusion's weight follows what the detector saw
-        size = np.maximum(dets.xyxy[:, 2] - dets.xyxy[:, 0], dets.xyxy[:, 3] - dets.xyxy[:, 1]) * \
-            min(self.input_width / frame.shape[1], self.input_height / frame.shape[0])
-        if fusion.weight_big != fusion.weight:   # only the boxes whose fused score can reach thr
-            keep = dets.score >= candidate_threshold(thr, fusion, size)
-            dets, size = dets[np.nonzero(keep)[0]], size[keep]
-            if not len(dets):
-                return dets
+        to_input = min(self.input_width / frame.shape[1], self.input_height / frame.shape[0])
+        size = np.maximum(dets.xyxy[:, 2] - dets.xyxy[:, 0], dets.xyxy[:, 3] - dets.xyxy[:, 1]) * to_input
+        looked = self._zoom(frame, dets, size, zoom, to_input) if zooming else None
+        keep = dets.score >= candidate_threshold(thr, fusion, size)   # the boxes whose fused score can reach thr
+        dets, size = dets[np.nonzero(keep)[0]], size[keep]
+        if looked is not None and len(looked):
+            dets = Detections.concatenate([dets, looked[0]])
+            size = np.concatenate([size, looked[1]])
+        if not len(dets):
+            return dets
         prob = self.verifier(frame, dets.xyxy)
         fused = fuse(dets.score, prob, size, fusion)
         dets.data["detector_score"], dets.data["light_prob"] = dets.score, prob
         dets.score = fused
-        order = np.argsort(-fused, kind="stable")
-        return dets[order[fused[order] >= thr]]
+        dets = dets[np.nonzero(fused >= thr)[0]]
+        if looked is not None and len(dets):   # a head seen in the frame and in its window: one box
+            dets = dets[nms(dets.xyxy, dets.score, self.nms_iou)]
+        order = np.argsort(-dets.score, kind="stable")
+        return dets[order]
+
+    def _zoom(self, frame: np.ndarray, dets: Detections, size: np.ndarray, zoom, to_input: float):
+        """The second look at big candidates (``tlr.classifier.config.Zoom``): the detector's boxes
+        in a window around each of the ``zoom.max_windows`` highest-scored candidates at least
+        ``zoom.min_px`` long at its input, and their sizes at the window's input; or None."""
+        big = np.nonzero((size >= zoom.min_px) & (dets.score >= zoom.min_score))[0]
+        if not len(big):
+            return None
+        big = big[np.argsort(-dets.score[big], kind="stable")[:zoom.max_windows]]
+        found = self._windows(frame, dets.xyxy[big], zoom.size, zoom.context, zoom.min_score, 1.0, 0, self._zoom_req)
+        # a window refines its candidate (the housing around a lit lamp's box, a box placed better):
+        # only its boxes that share at least half of the smaller of the two with the candidate count,
+        # not whatever else the window shows
+        found = [d[np.nonzero(_overlap_of_smaller(d.xyxy, dets.xyxy[k]) >= 0.5)[0]] for d, k in zip(found, big)]
+        found = [d for d in found if len(d)]
+        if not found:
+            return None
+        looked = Detections.concatenate(found)
+        # each window shows its head at about zoom.size / zoom.context input pixels, not at its frame size
+        side = np.maximum(looked.xyxy[:, 2] - looked.xyxy[:, 0], looked.xyxy[:, 3] - looked.xyxy[:, 1])
+        return looked, np.minimum(side * to_input, float(zoom.size) / zoom.context)
 
     def detect_only(self, frame: np.ndarray, thr: float) -> Detections:
         """The detector's own boxes at score ``thr`` (no verifier)."""
@@ -227,6 +270,14 @@ class DetectorRuntime:
                            "with dynamic axes (re-export it with 'tlr export')")
         if size % 32 or small_size % 32 or small_size < 0:
             raise TlrError(f"window sizes must be a multiple of 32, got {size} and {small_size}")
+        thr = ((self.detector_threshold if self.verifier else self.score_threshold) if score_threshold is None
+               else score_threshold)
+        return self._windows(frame, boxes, size, context, thr, zoom, small_size, self._roi)
+
+    def _windows(self, frame: np.ndarray, boxes: np.ndarray, size: int, context: float, thr: float, zoom: float,
+                 small_size: int, requests: dict) -> list[Detections]:
+        """``detect_rois``'s work, with the compiled requests of ``requests`` (the tracking
+        thread's windows and the detection thread's zoom each have their own)."""
         boxes = np.asarray(boxes, np.float32).reshape(-1, 4)
         if len(boxes) == 0:
             return []
@@ -245,25 +296,33 @@ class DetectorRuntime:
             win = Window((x1 + x2 - side) / 2, (y1 + y2 - side) / 2, net / side, W, H)
             windows.append(win)
             groups.setdefault(net, []).append((k, win.apply(frame, net)))
-        thr = ((self.detector_threshold if self.verifier else self.score_threshold) if score_threshold is None
-               else score_threshold)
         found: list[Detections | None] = [None] * len(boxes)
         for net, items in groups.items():
-            outs = self._infer_windows(np.stack([c for _, c in items]), net)
+            outs = self._infer_windows(np.stack([c for _, c in items]), net, requests)
             for i, (k, _) in enumerate(items):
                 found[k] = postprocess([o[i] for o in outs], self.strides, windows[k], score_threshold=thr,
                                        nms_iou=self.nms_iou, max_detections=self.max_detections)
         return found
 
-    def _infer_windows(self, batch: np.ndarray, size: int) -> list[np.ndarray]:
+    def _infer_windows(self, batch: np.ndarray, size: int, requests: dict) -> list[np.ndarray]:
         if self._ov is not None:
-            if size not in self._roi:
+            if size not in requests:
                 compiled = self._compile_openvino(self.path, [-1, 3, size, size])
-                self._roi[size] = (compiled.create_infer_request(), compiled.outputs)
-            request, outputs = self._roi[size]
+                requests[size] = (compiled.create_infer_request(), compiled.outputs)
+            request, outputs = requests[size]
             res = request.infer({0: batch})
             return [res[o] for o in outputs]
         return self._sess.run(None, {"image": cv2.dnn.blobFromImages(list(batch), 1.0 / 255.0, swapRB=True)})
+
+
+def _overlap_of_smaller(boxes: np.ndarray, box: np.ndarray) -> np.ndarray:
+    """Intersection of each of ``boxes`` with ``box`` over the smaller of the two areas."""
+    if not len(boxes):
+        return np.zeros(0, np.float32)
+    w = np.clip(np.minimum(boxes[:, 2], box[2]) - np.maximum(boxes[:, 0], box[0]), 0, None)
+    h = np.clip(np.minimum(boxes[:, 3], box[3]) - np.maximum(boxes[:, 1], box[1]), 0, None)
+    area = lambda b: np.clip(b[..., 2] - b[..., 0], 0, None) * np.clip(b[..., 3] - b[..., 1], 0, None)
+    return w * h / np.maximum(np.minimum(area(boxes), area(box)), 1e-6)
 
 
 def _open_verifier(verifier, model_path: Path, backend: str):

@@ -14,6 +14,12 @@ fusion:                  # the fused score detector^w x verifier^(1-w), by the b
   weight_big: 0.4        # ... falling log-linearly to this at to_px and over: the detector's real training lights thin
   from_px: 32            # out over 32 px (29 % of DTLD's) and end at 122, where its score says least; gently, as the
   to_px: 256             # verifier has seen few big false positives (1/3 at 128 px let some in: docs/detector.md)
+zoom:                    # a second look at big candidates: the detector again on a window around each, where the
+  min_px: 64             # head is seen at about size / context = 43 px, in its training lights' range; candidates
+  min_score: 0.1         # at least this long at the detector's input and this sure, the max_windows best a frame
+  context: 3.0
+  size: 128
+  max_windows: 8
 data:
   labels:
     - ../shared/data/dtld/labels.csv
