@@ -139,6 +139,8 @@ def test_the_runtime_keeps_what_both_accept_with_the_fused_score():
 def test_auto_is_the_shipped_verifier_with_the_shipped_detector_only(tmp_path):
     det = DetectorRuntime(threads=1)
     assert isinstance(det.verifier, LightVerifier) and det.score_threshold == det.verifier.operating_point
+    if det.verifier.zoom.min_px > 0 and det.backend.startswith("openvino"):   # compiled up front, not mid-run
+        assert det.verifier.zoom.size in det._zoom_req
     copy = tmp_path / "mine.onnx"
     shutil.copy(DEFAULT_MODEL, copy)
     other = DetectorRuntime(copy, threads=1)                   # another model: its own operating point, no verifier

@@ -98,6 +98,9 @@ class DetectorRuntime:
         self._levels = {}   # pyramid scale -> (input width, height, infer function)
         for scale in self.pyramid:   # compiled now: a first-use compile would stall a live run's detector
             self._level(scale)
+        zoom = getattr(self.verifier, "zoom", None)
+        if zoom is not None and zoom.min_px > 0 and self.roi_capable:   # the second look's windows, likewise
+            self._window_model(zoom.size, self._zoom_req)
 
     def _open(self, path: Path, backend: str, threads: int, ort_sess) -> str:
         if backend in ("auto", "openvino", "openvino-fp32"):
@@ -304,11 +307,16 @@ class DetectorRuntime:
                                        nms_iou=self.nms_iou, max_detections=self.max_detections)
         return found
 
+    def _window_model(self, size: int, requests: dict) -> None:
+        """Compile the ``size`` x ``size`` windows model into ``requests`` (OpenVINO; ONNX Runtime
+        needs none)."""
+        if self._ov is not None and size not in requests:
+            compiled = self._compile_openvino(self.path, [-1, 3, size, size])
+            requests[size] = (compiled.create_infer_request(), compiled.outputs)
+
     def _infer_windows(self, batch: np.ndarray, size: int, requests: dict) -> list[np.ndarray]:
         if self._ov is not None:
-            if size not in requests:
-                compiled = self._compile_openvino(self.path, [-1, 3, size, size])
-                requests[size] = (compiled.create_infer_request(), compiled.outputs)
+            self._window_model(size, requests)
             request, outputs = requests[size]
             res = request.infer({0: batch})
             return [res[o] for o in outputs]
