@@ -65,46 +65,34 @@ def candidates(size: int, context: float) -> dict:
     frame pixels to the detector's input (``net_scale``: the fusion weighs by size there)."""
     from tlr.classifier.crops import crops_batch
     from tlr.datasets import filter_split, read_dataset
+    from tlr.detector.postprocess import Letterbox
     from tlr.detector.runtime import DetectorRuntime
     from tlr.io.files import read_image
 
     path = CACHE / f"candidates_{size}_{context:g}.pkl"
-    if not path.exists():
-        CACHE.mkdir(parents=True, exist_ok=True)
-        det = DetectorRuntime(threads=2, verifier="none")
-        out = {}
-        for name, labels in SETS:
-            recs = []
-            for s in filter_split(read_dataset(DATA / labels), "val"):
-                frame = read_image(s.image)
-                d = det.detect_only(frame, 0.2)
-                f = s.width / frame.shape[1]
-                recs.append({"gt": s.boxes, "dontcare": s.dontcare, "xyxy": d.xyxy * f, "frame_xyxy": d.xyxy,
-                             "score": d.score, "crops": crops_batch(frame, d.xyxy.astype(np.float32), size, context),
-                             "net_scale": _net_scale(det, frame.shape)})
-            out[name] = recs
-        with open(path, "wb") as f:
-            pickle.dump(out, f, protocol=4)
-    with open(path, "rb") as f:
-        out = pickle.load(f)
-    if any("net_scale" not in r for recs in out.values() for r in recs):   # a cache written before the fusion by size
-        from PIL import Image
-
-        from tlr.detector.runtime import DetectorRuntime
-
-        det = DetectorRuntime(threads=1, verifier="none")
-        for name, labels in SETS:
-            for r, s in zip(out[name], filter_split(read_dataset(DATA / labels), "val")):
-                with Image.open(s.image) as im:
-                    r["net_scale"] = _net_scale(det, (im.size[1], im.size[0]))
-        with open(path, "wb") as f:
-            pickle.dump(out, f, protocol=4)
+    if path.exists():
+        with open(path, "rb") as f:
+            out = pickle.load(f)
+        if all("net_scale" in r for recs in out.values() for r in recs):
+            return out
+        # else written before the fusion by size (no net_scale): mined again
+    CACHE.mkdir(parents=True, exist_ok=True)
+    det = DetectorRuntime(threads=2, verifier="none")
+    out = {}
+    for name, labels in SETS:
+        recs = []
+        for s in filter_split(read_dataset(DATA / labels), "val"):
+            frame = read_image(s.image)
+            d = det.detect_only(frame, 0.2)
+            f = s.width / frame.shape[1]
+            recs.append({"gt": s.boxes, "dontcare": s.dontcare, "xyxy": d.xyxy * f, "frame_xyxy": d.xyxy,
+                         "score": d.score, "crops": crops_batch(frame, d.xyxy.astype(np.float32), size, context),
+                         "net_scale": Letterbox.fit(frame.shape[1], frame.shape[0], det.input_width,
+                                                    det.input_height).scale})
+        out[name] = recs
+    with open(path, "wb") as f:
+        pickle.dump(out, f, protocol=4)
     return out
-
-
-def _net_scale(det, shape) -> float:
-    """Frame pixels to the detector's input pixels (its letterbox)."""
-    return min(det.input_width / shape[1], det.input_height / shape[0])
 
 
 def score(model, cands: dict, blur: tuple[float, float], threshold: float, fusion=None) -> dict:

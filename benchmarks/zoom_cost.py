@@ -56,7 +56,7 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args()
     det = DetectorRuntime(threads=args.threads)
-    if det.verifier is None or det.verifier.zoom.min_px <= 0:
+    if det.verifier is None or not det.verifier.zoom.enabled:
         sys.exit("error: the shipped verifier has no zoom to time")
     zoom = det.verifier.zoom
     rows = []

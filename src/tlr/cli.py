@@ -333,7 +333,7 @@ def _args_train_verifier(q) -> None:
     q.add_argument("--export", help="also export the ONNX model here, with its card (val P/R/F1 with and without it)")
     q.add_argument("--checkpoint", metavar="PT",
                    help="export this trained verifier.pt (needs --export) with the config's run-time settings "
-                        "(operating_point, blur, fusion) instead of training; its training settings must be the config's")
+                        "(operating_point, blur, fusion, zoom) instead of training; its training settings must be the config's")
 
 
 def cmd_train_verifier(args) -> int:

@@ -56,6 +56,7 @@ class _Sure:
     """A verifier sure of every box, with a fusion that trusts it more on big boxes."""
     operating_point = 0.6
     fusion = Fusion(weight=0.5, weight_big=1 / 3, from_px=32, to_px=128)
+    zoom = Zoom()
 
     def __init__(self):
         self.calls = []
@@ -109,6 +110,7 @@ class _Reject:
     """A verifier that rejects the box at ``bad`` (x centre) and is sure of every other."""
     operating_point = 0.6
     fusion = Fusion()
+    zoom = Zoom()
 
     def __init__(self, bad_x: float):
         self.bad_x, self.calls = bad_x, []

@@ -166,9 +166,13 @@ class Zoom:
         if self.size <= 0 or self.size % 32:
             raise TlrError(f"zoom.size must be a positive multiple of 32, got {self.size}")
 
+    @property
+    def enabled(self) -> bool:
+        return self.min_px > 0
+
     def describe(self) -> str:
         """The second look, in words."""
-        if self.min_px <= 0:
+        if not self.enabled:
             return "no second look at big candidates"
         return (f"candidates at least {self.min_px:g} px long at the detector's input and scored {self.min_score:g} or "
                 f"more (the {self.max_windows} best a frame) are detected again in a window {self.context:g} times "

@@ -92,6 +92,6 @@ def candidate_threshold(fused_threshold: float, fusion: Fusion | None = None, si
     """The detector score a box needs for its fused score to reach ``fused_threshold`` (boxes of
     ``size``, network pixels; no size: the lowest over every size)."""
     f = fusion or Fusion()
-    w = f.lowest_weight() if size is None else f.weights(size)
-    return np.maximum(MIN_CANDIDATE_SCORE, fused_threshold ** (1.0 / np.asarray(w, np.float64))) if size is not None \
-        else max(MIN_CANDIDATE_SCORE, fused_threshold ** (1.0 / w))
+    if size is None:
+        return max(MIN_CANDIDATE_SCORE, fused_threshold ** (1.0 / f.lowest_weight()))
+    return np.maximum(MIN_CANDIDATE_SCORE, fused_threshold ** (1.0 / np.asarray(f.weights(size), np.float64)))

@@ -10,7 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from tlr.boxes import nms
+from tlr.boxes import ioa_matrix, nms
 from tlr.classifier.verifier import (
     DEFAULT_VERIFIER,
     LightVerifier,
@@ -98,9 +98,8 @@ class DetectorRuntime:
         self._levels = {}   # pyramid scale -> (input width, height, infer function)
         for scale in self.pyramid:   # compiled now: a first-use compile would stall a live run's detector
             self._level(scale)
-        zoom = getattr(self.verifier, "zoom", None)
-        if zoom is not None and zoom.min_px > 0 and self.roi_capable:   # the second look's windows, likewise
-            self._window_model(zoom.size, self._zoom_req)
+        if self.verifier is not None and self.verifier.zoom.enabled and self.roi_capable:   # the second look's
+            self._window_model(self.verifier.zoom.size, self._zoom_req)                  # windows, likewise
 
     def _open(self, path: Path, backend: str, threads: int, ort_sess) -> str:
         if backend in ("auto", "openvino", "openvino-fp32"):
@@ -171,14 +170,14 @@ class DetectorRuntime:
         thr = self.score_threshold if score_threshold is None else score_threshold
         if self.verifier is None:
             return self.detect_only(frame, thr)
-        fusion, zoom = self.verifier.fusion, getattr(self.verifier, "zoom", None)
-        zooming = zoom is not None and zoom.min_px > 0
+        fusion, zoom = self.verifier.fusion, self.verifier.zoom
+        zooming = zoom.enabled
         cand_thr = candidate_threshold(thr, fusion)
         dets = self.detect_only(frame, min(cand_thr, zoom.min_score) if zooming else cand_thr)
         if not len(dets):
             return dets
         # box sizes at the detector's input scale: the fusion's weight follows what the detector saw
-        to_input = min(self.input_width / frame.shape[1], self.input_height / frame.shape[0])
+        to_input = Letterbox.fit(frame.shape[1], frame.shape[0], self.input_width, self.input_height).scale
         size = np.maximum(dets.xyxy[:, 2] - dets.xyxy[:, 0], dets.xyxy[:, 3] - dets.xyxy[:, 1]) * to_input
         looked = self._zoom(frame, dets, size, zoom, to_input) if zooming else None
         keep = dets.score >= candidate_threshold(thr, fusion, size)   # the boxes whose fused score can reach thr
@@ -324,13 +323,9 @@ class DetectorRuntime:
 
 
 def _overlap_of_smaller(boxes: np.ndarray, box: np.ndarray) -> np.ndarray:
-    """Intersection of each of ``boxes`` with ``box`` over the smaller of the two areas."""
-    if not len(boxes):
-        return np.zeros(0, np.float32)
-    w = np.clip(np.minimum(boxes[:, 2], box[2]) - np.maximum(boxes[:, 0], box[0]), 0, None)
-    h = np.clip(np.minimum(boxes[:, 3], box[3]) - np.maximum(boxes[:, 1], box[1]), 0, None)
-    area = lambda b: np.clip(b[..., 2] - b[..., 0], 0, None) * np.clip(b[..., 3] - b[..., 1], 0, None)
-    return w * h / np.maximum(np.minimum(area(boxes), area(box)), 1e-6)
+    """Intersection of each of ``boxes`` with ``box`` over the smaller of the two areas: the larger
+    of the two intersections over one box's own area."""
+    return np.maximum(ioa_matrix(boxes, box)[:, 0], ioa_matrix(box, boxes)[0])
 
 
 def _open_verifier(verifier, model_path: Path, backend: str):
