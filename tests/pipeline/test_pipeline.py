@@ -203,6 +203,31 @@ def test_unrelated_frames_report_the_detectors_lights_unconfirmed(tmp_path):
     assert sum(len(r.lights) for r in results) > 10
 
 
+def test_live_mode_reports_each_jumped_frame_with_its_own_detections(tmp_path):
+    """Live mode on unrelated scenes, paced faster than the detector: the tracker waits for a jumped
+    frame's own detection instead of carrying nothing into the new scene, so every frame it reports
+    after the first shows that frame's lights (before: a detection of an earlier scene arrived after
+    each cut and was dropped, and a folder of sparse frames came out with no lights at all)."""
+
+    class Slow(OracleDetector):
+        def __call__(self, frame):
+            time.sleep(0.05)
+            return super().__call__(frame)
+
+    write_synth(SynthConfig(width=640, height=360, frames=8, seed=21, mode="stills"), tmp_path)
+    samples = read_dataset(tmp_path / "labels.csv")
+    cfg = PipelineConfig(classifier=ClassifierRunConfig(enabled=False))
+    results, summary = collect(Pipeline(cfg, Slow(samples), live=True, source_fps=100), FolderSource(tmp_path / "frames"))
+    later = [r for r in results if r.index > 0]
+    assert len(later) >= 2 and summary.frames_processed < summary.frames_read
+    for r in later:
+        s = samples[r.index]
+        big = [b for b in s.boxes if max(b[2] - b[0], b[3] - b[1]) >= cfg.tracking.min_box_px]
+        assert len(r.lights) == len(big), (r.index, len(r.lights), len(big))
+        assert not r.lights.data["confirmed"].any()
+    assert no_pipeline_threads()
+
+
 def test_a_jump_ends_tracks_but_continuous_frames_confirm_them(synth_clip):
     """On a continuous clip nothing is a jump and every light that is output is confirmed."""
     folder, samples = synth_clip

@@ -18,6 +18,7 @@ to the caller; Ctrl-C stops it within a second.
 
 from __future__ import annotations
 
+import bisect
 import logging
 import queue
 import threading
@@ -262,6 +263,7 @@ class _LiveRun:
         self.tracked = self.gap        # frames tracked since the detector last took one
         self.tracker_at = -1           # the last frame the tracker finished
         self.tracking_done = threading.Event()
+        self.wanted = None             # a frame the tracker waits to have detected (after a jump)
         # with live_lazy_decode and a pace, the reader offers frames without decoding them (a
         # folder's are decoded by the thread that takes them, so dropped frames cost nothing);
         # unpaced, it decodes as fast as it can, which is the pace then
@@ -291,26 +293,48 @@ class _LiveRun:
             self.slot.close()
 
     def detection(self) -> None:
-        last = -1
+        last, eof = -1, False
         stop = self.pipe.stop
         while not stop.is_set():
             with self.turn:  # the detector yields the cores until the tracker has moved on
-                while self.tracked < self.gap and not (stop.is_set() or self.tracking_done.is_set()
-                                                       or self._tracker_idle()):
+                while not (self.wanted is not None or stop.is_set() or self.tracking_done.is_set()) and (
+                        eof or (self.tracked < self.gap and not self._tracker_idle())):
                     self.turn.wait(POLL_S)
                 self.tracked = 0
-            if self.tracking_done.is_set():
+                item, self.wanted = self.wanted, None
+            if self.tracking_done.is_set() or stop.is_set():
                 return
-            item = self.slot.newer_than(last, stop, self.cfg.timeout_s)
             if item is None:
-                return
-            i, frame = item[0], self._frame_of(item)
+                item = self.slot.newer_than(last, stop, self.cfg.timeout_s)
+                if item is None:   # the source has ended: only frames the tracker asks for are left
+                    eof = True
+                    continue
+                item = (item[0], self._frame_of(item))
+            i, frame = item
             t0 = time.perf_counter()
             dets = self.pipe.detector(frame)
             self.summary.times["detection"].add(time.perf_counter() - t0)
             self.summary.detections += 1
             self.det_results.put((i, dets, frame))
-            last = i
+            last = max(last, i)
+
+    def _detect_now(self, i: int, frame: np.ndarray, pending: list) -> None:
+        """After a jump the tracker has nothing to carry into the new scene: the frame it is on goes
+        to the detector (after the one in progress, if any) and the tracker waits for it, so the
+        frame is reported with its own detections instead of none (a recogniser never blinder than
+        its detector). The source's frames meanwhile are dropped, as live mode does."""
+        with self.turn:
+            self.wanted = (i, frame)
+            self.tracked = self.gap
+            self.turn.notify_all()
+        while not self.pipe.stop.is_set():
+            try:
+                got = self.det_results.get(timeout=POLL_S)
+            except queue.Empty:
+                continue
+            bisect.insort(pending, got, key=lambda r: r[0])
+            if got[0] == i:
+                return
 
     def tracking(self) -> None:
         last = -1
@@ -325,13 +349,13 @@ class _LiveRun:
                 t0 = time.perf_counter()
                 jumps = len(rec.jump_frames)
                 rec.track(i, frame, t)
-                if len(rec.jump_frames) > jumps:   # a new scene: the detector takes a frame now
-                    with self.turn:
-                        self.tracked = self.gap
-                        self.turn.notify_all()
+                if len(rec.jump_frames) > jumps:   # a new scene: the detector takes this frame now
+                    waited = time.perf_counter()
+                    self._detect_now(i, frame, pending)
+                    t0 += time.perf_counter() - waited   # the detector's time, not the tracker's
                 while True:  # every detection finished so far, in frame order
                     try:
-                        pending.append(self.det_results.get_nowait())
+                        bisect.insort(pending, self.det_results.get_nowait(), key=lambda r: r[0])
                     except queue.Empty:
                         break
                 while pending and pending[0][0] <= i:  # one on a frame still ahead waits for it
