@@ -1,3 +1,4 @@
+import dataclasses
 import threading
 import time
 
@@ -188,10 +189,14 @@ def test_unrelated_frames_report_the_detectors_lights_unconfirmed(tmp_path):
     write_synth(SynthConfig(width=640, height=360, frames=8, seed=21, mode="stills"), tmp_path)
     samples = read_dataset(tmp_path / "labels.csv")
     det = OracleDetector(samples)
-    cfg = PipelineConfig(classifier=ClassifierRunConfig(enabled=False))
+    # without the classifier the oracle's class and the hue cue give a green 0.5: under the GREEN
+    # threshold (state.green_min_confidence), which this test does not examine
+    cfg = PipelineConfig(classifier=ClassifierRunConfig(enabled=False),
+                         state=dataclasses.replace(PipelineConfig().state, green_min_confidence=0.45))
     results, summary = collect(Pipeline(cfg, det), FolderSource(tmp_path / "frames"))
     assert summary.jump_frames == list(range(1, len(samples)))
     seen_ids: set[int] = set()
+    greens = [0, 0]   # GREEN reported, green in truth
     for r, s in zip(results, samples):
         ids = {int(t) for t in r.lights.track_id}
         assert not ids & seen_ids                       # nothing survives a jump
@@ -200,7 +205,16 @@ def test_unrelated_frames_report_the_detectors_lights_unconfirmed(tmp_path):
             big = [b for b in s.boxes if max(b[2] - b[0], b[3] - b[1]) >= cfg.tracking.min_box_px]
             assert len(r.lights) == len(big), (r.index, len(r.lights), len(big))
             assert not r.lights.data["confirmed"].any()
+            # each light shows what its frame reads: a green one is GREEN (no track can confirm it
+            # over frames, so a confirmation rule would make every green light UNKNOWN)
+            green = sum(int(st) == LightState.GREEN for b, st in zip(s.boxes, s.states)
+                        if max(b[2] - b[0], b[3] - b[1]) >= cfg.tracking.min_box_px)
+            reported = int((r.lights.state == int(LightState.GREEN)).sum())
+            assert reported <= green, r.index
+            greens[0] += reported
+            greens[1] += green
     assert sum(len(r.lights) for r in results) > 10
+    assert greens[1] >= 3 and greens[0] >= greens[1] / 2, greens   # (the others: a weak hue cue)
 
 
 def test_live_mode_reports_each_jumped_frame_with_its_own_detections(tmp_path):

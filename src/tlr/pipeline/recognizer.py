@@ -65,6 +65,7 @@ class Target:
     clf_probs: np.ndarray | None = None
     clf_red_yellow: float | None = None   # the classifier's share of red+amber in its red (5-class model)
     confirmed: bool = True         # False: started from one detection after a jump, not found again yet
+    from_jump: bool = False        # started so: until confirmed, its state is that frame's reading
     held: "Hold | None" = None     # its lamps went dark: held where it was (dark_hold)
     lit_t: float | None = None     # when it was last reported lit (red, yellow, green, red+yellow)
     hits: int = 1                  # detections (and windows) that found it: its start, then each correction
@@ -349,6 +350,7 @@ class Recognizer:
                 continue
             tid = self._start(seen, box, box, np.zeros(2, np.float32), None if probs is None else probs[di], index)
             self.targets[tid].confirmed = False
+            self.targets[tid].from_jump = True
             self.buffer.provisional(tid)
             if det_index == index:
                 self._fresh.add(tid)
@@ -629,8 +631,12 @@ class Recognizer:
             else:
                 probs = (light_colour(frame, box, target.det_probs, self.cfg.colour, target.clf_probs)
                          if seen[k] else None)
+            # a light reported from a jumped frame's detection alone (no track to confirm a GREEN
+            # over frames: a folder of photos) shows what that frame reads, marked unconfirmed
+            one_frame = target.from_jump and not target.confirmed
             st, fl, c = target.filter.update(t, probs, float(tconf),
-                                             target.clf_red_yellow if probs is not None else None)
+                                             target.clf_red_yellow if probs is not None else None,
+                                             green_confirm_frames=1 if one_frame else None)
             if st in (LightState.RED, LightState.YELLOW, LightState.GREEN, LightState.RED_YELLOW):
                 target.lit_t = t
             states.append(int(st)); flashing.append(fl); conf.append(c)

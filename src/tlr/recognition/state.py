@@ -180,9 +180,10 @@ class LightStateFilter:
         return state
 
     def update(self, t: float, probs: np.ndarray | None, seen_confidence: float = 1.0,
-               red_yellow: float | None = None) -> tuple[LightState, bool, float]:
+               red_yellow: float | None = None, green_confirm_frames: int | None = None) -> tuple[LightState, bool, float]:
         """``red_yellow``: the state classifier's share of red+amber in its red this frame (a
-        classifier with that class), else None."""
+        classifier with that class), else None. ``green_confirm_frames``: instead of the config's
+        (a light reported from one frame's detection, which no track confirms: 1)."""
         c = self.cfg
         if probs is None:  # not seen: hold, then UNKNOWN; a GREEN is held only briefly
             if self._last_seen is None:
@@ -223,7 +224,8 @@ class LightStateFilter:
         # 3. hysteresis on the smoothed probabilities
         best = int(np.argmax(self.probs))
         if self.state is LightState.UNKNOWN:
-            if best == 2 and self._green_run < c.green_confirm_frames:   # a new GREEN waits for confirmation
+            need = c.green_confirm_frames if green_confirm_frames is None else green_confirm_frames
+            if best == 2 and self._green_run < need:   # a new GREEN waits for confirmation
                 return LightState.UNKNOWN, False, float(self.probs[2]) * seen_confidence
             self.state = _CLASS_STATE[best]
         else:
