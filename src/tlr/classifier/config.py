@@ -32,6 +32,9 @@ class ClassifierData:
     noise: float = 4.0                 # std of added grey noise, levels, at most
     blur: float = 0.2                  # probability of a slight Gaussian blur
     flip: float = 0.5                  # left-right flip (horizontal heads come in both orders)
+    white_balance: float = 0.0         # another camera's colour (tlr.augment.camera_colour): off for the
+    gamma: float = 0.0                 # state classifier, whose label is the hue; the verifier's two
+    saturation: float = 0.0            # classes are not
 
     def validate(self) -> None:
         if self.size < 8 or self.size % 8:

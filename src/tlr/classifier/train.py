@@ -23,6 +23,7 @@ import torch
 import torch.nn.functional as F
 
 from tlr import __version__
+from tlr.augment import camera_colour
 from tlr.classifier.config import ClassifierExperiment
 from tlr.classifier.crops import PAD_VALUE, crop_square, network_input, square_around
 from tlr.classifier.evaluate import HEIGHT_BINS, crop_folder, evaluate, labelled_lights
@@ -129,6 +130,7 @@ def training_view(p: Patches, i: int, exp: ClassifierExperiment, rng: np.random.
     c = (box[:2] + box[2:]) / 2 + rng.normal(0, d.jitter, 2) * long_side
     half = (box[2:] - box[:2]) / 2 * math.exp(rng.normal(0, d.scale_jitter))
     crop = crop_square(img, np.concatenate([c - half, c + half]), d.size, d.context).astype(np.float32)
+    crop = camera_colour(crop, rng, white_balance=d.white_balance, gamma=d.gamma, saturation=d.saturation)
     crop = (crop - 128) * (1 + rng.uniform(-d.contrast, d.contrast)) + 128 + rng.uniform(-d.brightness, d.brightness) * 255
     if rng.random() < d.blur:
         crop = cv2.GaussianBlur(crop, (0, 0), rng.uniform(0.4, 0.9))

@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 import torch
 
+from tlr.augment import camera_colour
 from tlr.boxes import iou_matrix
 from tlr.datasets.sample import Sample
 from tlr.detector.config import DataConfig, ModelConfig
@@ -192,15 +193,7 @@ class CropDataset(torch.utils.data.Dataset):
         d = self.data
         ch, cw = crop.shape[:2]
         f = crop.astype(np.float32)
-        if d.white_balance:   # warmer or cooler light: R and B move against each other
-            t = rng.uniform(-d.white_balance, d.white_balance)
-            f *= np.array([math.exp(-t), 1.0, math.exp(t)], np.float32)
-        if d.gamma:
-            g = math.exp(rng.uniform(-math.log(1 + d.gamma), math.log(1 + d.gamma)))
-            f = 255.0 * (np.clip(f, 0, 255) / 255.0) ** g
-        if d.saturation:
-            grey = f.mean(2, keepdims=True)
-            f = grey + (f - grey) * rng.uniform(1 - d.saturation, 1 + d.saturation)
+        f = camera_colour(f, rng, white_balance=d.white_balance, gamma=d.gamma, saturation=d.saturation)
         if d.haze and rng.random() < d.haze:
             a = rng.uniform(0.1, 0.35)
             f = f * (1 - a) + a * rng.uniform(170, 240)
