@@ -552,3 +552,25 @@ def test_a_light_followed_under_min_age_is_not_held():
                                       dark_hold=DarkHoldConfig(min_hits=3, min_age_s=0.5)))
     outs = _run(young, frames, lambda i: det(150) if i < 18 else EMPTY)
     assert all(len(o) == 1 for o in outs[35:])
+
+
+def test_a_neighbour_lit_first_does_not_take_a_lost_light_that_is_still_there():
+    """A light's track ends while its head stays in view (no detection finds it: a dark phase); a
+    head lit 1.25 heights beside it is another light (``lost.still_there``), not the lost one moved:
+    it gets an id of its own. With the lost light's head gone from the picture, the same detections
+    resume the lost id; with the rule off, the neighbour takes it."""
+    def ids_on_the_second(later, still_there=0.8):
+        rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False), lost=LostConfig(still_there=still_there),
+                                        dark_hold=DarkHoldConfig(enabled=False)))
+        frames = [frame_with_light(100)] * 45 + [later] * 30
+        outs = _run(rec, frames, lambda i: det(100) if i < 20 else (EMPTY if i < 45 else det(140)))
+        first = {int(t) for o in outs[5:15] for t in o.track_id}
+        assert len(first) == 1 and len(rec.lost) <= 1
+        return first, {int(t) for o in outs[50:] for t in o.track_id}
+
+    first, then = ids_on_the_second(two_heads(100, 140))      # the lost light's head is still there
+    assert then and not first & then
+    first, then = ids_on_the_second(frame_with_light(140))    # it is not: the new head is the lost light
+    assert then == first
+    first, then = ids_on_the_second(two_heads(100, 140), still_there=2.0)   # the rule off
+    assert then == first

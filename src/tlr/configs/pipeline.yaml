@@ -48,6 +48,7 @@ lost:                      # a target the buffer ends is remembered; a new one t
   max_size_ratio: 2.0      # ... heights within this factor ...
   min_similarity: 0.6      # ... and texture (LBP, Bhattacharyya) at least this alike ...
   texture_min_px: 12.0     # ... for lights this tall or taller (smaller: place and size decide)
+  still_there: 0.8         # ... and not one whose grey look still matches where it was (a neighbour lit first; above 1: off)
 dark_hold:                 # a lit light the buffer would end is held (OFF) while its head is still there
   enabled: true
   max_s: 2.0               # at most this long

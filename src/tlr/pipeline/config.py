@@ -117,6 +117,9 @@ class LostConfig:
                                       # match_distance: a false detection near a lost light must not take its place;
                                       # measured: at 1.0 synthetic seed 21's every-frame precision and state accuracy
                                       # fell by 0.025, at 0.5 they stay within 0.01 on every sequence)
+    still_there: float = 0.8          # a lost light whose grey look still matches where it was (this correlation or
+                                      # better) is not the new light a height or more away: a neighbour lit first
+                                      # (flashing seed 31); above 1: off
     resume_hits: int = 1              # detections in a row that resume a lost target where it was or was heading
                                       # (1: at once, as ByteTrack re-activates a lost track; it was a confirmed light),
                                       # when it is the only lost target there and no live one is near (side by side,
@@ -126,7 +129,8 @@ class LostConfig:
 
     def validate(self) -> None:
         require(self, max_age_s=">=0", max_targets=">=0", match_distance=">0", max_size_ratio=">=1",
-                min_similarity="0..1", texture_min_px=">=0", resume_hits=">=1", resume_distance=">0")
+                min_similarity="0..1", texture_min_px=">=0", resume_hits=">=1", resume_distance=">0",
+                still_there=">=-1")
 
 
 @dataclass(frozen=True)

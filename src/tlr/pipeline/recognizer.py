@@ -70,6 +70,7 @@ class Target:
     lit_t: float | None = None     # when it was last reported lit (red, yellow, green, red+yellow)
     hits: int = 1                  # detections (and windows) that found it: its start, then each correction
     brightness: float | None = None   # the brightest its lamps looked (``_brightness``) where detections found it
+    look: np.ndarray | None = None     # its grey look (``_look``) where a detection or window last found it
 
 
 @dataclass
@@ -98,6 +99,7 @@ class LostTarget:
     first_frame: int
     hits: int = 1
     first_t: float = 0.0
+    look: np.ndarray | None = None
 
 
 class Recognizer:
@@ -379,7 +381,7 @@ class Recognizer:
     def _start(self, seen: np.ndarray, box: np.ndarray, at: np.ndarray, v: np.ndarray, probs, index: int) -> int:
         self._release_held_near(at)
         tid = self.tracker.add(seen, box, at=at, velocity=(float(v[0]), float(v[1])))
-        old = self._match_lost(tid, at, index)
+        old = self._match_lost(tid, at, index, seen)
         if old is not None:   # a lost target seen again: its id, history and flashing evidence
             lost = self.lost.pop(old)
             self.tracker.remove(tid)
@@ -437,8 +439,10 @@ class Recognizer:
         return look
 
     def _note_brightness(self, tid: int, frame: np.ndarray, box: np.ndarray) -> None:
-        """A detection or window found ``tid`` at ``box``: the brightest its lamps have looked
-        (only the dark hold reads it)."""
+        """A detection or window found ``tid`` at ``box``: its grey look there (for the lost memory)
+        and the brightest its lamps have looked (only the dark hold reads it)."""
+        if self.cfg.lost.enabled and self.cfg.lost.still_there <= 1:
+            self.targets[tid].look = _look(frame, box)
         if not self.cfg.dark_hold.enabled:
             return
         b = _brightness(frame, box)
@@ -504,7 +508,7 @@ class Recognizer:
                                     t=self._t, texture=self.tracker.template(tid).lbp,
                                     filter=self.targets[tid].filter, first_frame=self.targets[tid].first_frame,
                                     first_t=self.targets[tid].first_t,
-                                    hits=self.targets[tid].hits)
+                                    hits=self.targets[tid].hits, look=self.targets[tid].look)
         while len(self.lost) > lc.max_targets:
             self.lost.popitem(last=False)
 
@@ -515,21 +519,41 @@ class Recognizer:
         for tid in [t for t, lost in self.lost.items() if self._t - lost.t > self.cfg.lost.max_age_s]:
             del self.lost[tid]
 
-    def _match_lost(self, tid: int, box: np.ndarray, index: int) -> int | None:
+    def _match_lost(self, tid: int, box: np.ndarray, index: int, frame: np.ndarray | None = None) -> int | None:
         """The lost target the new target ``tid`` at ``box`` is, if any: the nearest to where it was
-        heading, within ``lost.match_distance`` heights, of a similar height and texture."""
+        heading, within ``lost.match_distance`` heights, of a similar height and texture, and not
+        still to be seen where it was (``_still_there``, on ``frame``)."""
         lc = self.cfg.lost
         if not lc.enabled or not self.lost:
             return None
         texture = self.tracker.template(tid).lbp
         for old, d, h in self._lost_near(box, index):   # the nearest first
             lost = self.lost[old]
+            if frame is not None and self._still_there(lost, box, frame):
+                continue
             if texture is not None and lost.texture is not None and h >= lc.texture_min_px:
                 sim = float(np.sqrt(texture * lost.texture).sum() / np.sqrt(texture.sum() * lost.texture.sum() + 1e-12))
                 if sim < lc.min_similarity:
                     continue
             return old
         return None
+
+    def _still_there(self, lost: LostTarget, box: np.ndarray, frame: np.ndarray) -> bool:
+        """Whether the lost light's own head (at least ``2 * LOOK_MARGIN_PX`` tall) is still to be seen
+        where it was, away from ``box``: its grey look matches there at ``lost.still_there`` or better
+        (``_match_look``) more than a height from the new box. Then the new box is another light (a neighbour lit before it was
+        found), not this one come back."""
+        lc = self.cfg.lost
+        # a head under twice the look's least margin is less than half of its look: the surround
+        # would decide the match (a 5 px light's look is 14 px of whatever is behind it)
+        if lc.still_there > 1 or lost.look is None or float(lost.box[3] - lost.box[1]) < 2 * LOOK_MARGIN_PX:
+            return False
+        found = _match_look(frame, lost.box, lost.look, lc.still_there)
+        if found is None:
+            return False
+        c = xyxy_to_cxcywh(np.asarray(box, np.float32)[None])[0]
+        p = xyxy_to_cxcywh(found[None])[0]
+        return float(np.linalg.norm(c[:2] - p[:2])) > max(float(c[3]), float(p[3]), 2.0)
 
     def _resumes_alone(self, box: np.ndarray, live: dict[int, np.ndarray], index: int) -> bool:
         """Whether a candidate at ``box`` may resume a lost target before ``buffer.confirm_hits``:
