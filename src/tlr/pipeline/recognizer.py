@@ -219,7 +219,7 @@ class Recognizer:
             self.targets[tid].corrected, self.targets[tid].confirmed = det_index, True
             self.targets[tid].held = None
             self.targets[tid].hits += 1
-            self._note_brightness(tid, seen, dets.xyxy[di])
+            self._note_found(tid, seen, dets.xyxy[di])
             box = dets.xyxy[di].copy()
             if tid in now and tid in then:
                 shift = xyxy_to_cxcywh(now[tid][None])[0, :2] - xyxy_to_cxcywh(then[tid][None])[0, :2]
@@ -306,7 +306,7 @@ class Recognizer:
             self.targets[tid].corrected, self.targets[tid].confirmed = index, True
             self.targets[tid].held = None
             self.targets[tid].hits += 1
-            self._note_brightness(tid, frame, box)
+            self._note_found(tid, frame, box)
             if rc.keeps_alive:
                 self.buffer.seen(tid)
             probs = d.data.get("class_probs")
@@ -395,7 +395,7 @@ class Recognizer:
                                        first_t=self._t)
         if probs is not None:
             self.targets[tid].det_probs = probs
-        self._note_brightness(tid, seen, box)
+        self._note_found(tid, seen, box)
         return tid
 
     # -- a target outlives its lamps -------------------------------------------------------
@@ -438,7 +438,7 @@ class Recognizer:
                 return None
         return look
 
-    def _note_brightness(self, tid: int, frame: np.ndarray, box: np.ndarray) -> None:
+    def _note_found(self, tid: int, frame: np.ndarray, box: np.ndarray) -> None:
         """A detection or window found ``tid`` at ``box``: its grey look there (for the lost memory)
         and the brightest its lamps have looked (only the dark hold reads it)."""
         if self.cfg.lost.enabled and self.cfg.lost.still_there <= 1:
@@ -519,7 +519,7 @@ class Recognizer:
         for tid in [t for t, lost in self.lost.items() if self._t - lost.t > self.cfg.lost.max_age_s]:
             del self.lost[tid]
 
-    def _match_lost(self, tid: int, box: np.ndarray, index: int, frame: np.ndarray | None = None) -> int | None:
+    def _match_lost(self, tid: int, box: np.ndarray, index: int, frame: np.ndarray) -> int | None:
         """The lost target the new target ``tid`` at ``box`` is, if any: the nearest to where it was
         heading, within ``lost.match_distance`` heights, of a similar height and texture, and not
         still to be seen where it was (``_still_there``, on ``frame``)."""
@@ -529,7 +529,7 @@ class Recognizer:
         texture = self.tracker.template(tid).lbp
         for old, d, h in self._lost_near(box, index):   # the nearest first
             lost = self.lost[old]
-            if frame is not None and self._still_there(lost, box, frame):
+            if self._still_there(lost, box, frame):
                 continue
             if texture is not None and lost.texture is not None and h >= lc.texture_min_px:
                 sim = float(np.sqrt(texture * lost.texture).sum() / np.sqrt(texture.sum() * lost.texture.sum() + 1e-12))
@@ -541,8 +541,8 @@ class Recognizer:
     def _still_there(self, lost: LostTarget, box: np.ndarray, frame: np.ndarray) -> bool:
         """Whether the lost light's own head (at least ``2 * LOOK_MARGIN_PX`` tall) is still to be seen
         where it was, away from ``box``: its grey look matches there at ``lost.still_there`` or better
-        (``_match_look``) more than a height from the new box. Then the new box is another light (a neighbour lit before it was
-        found), not this one come back."""
+        (``_match_look``) more than a height from the new box. Then the new box is another light (a
+        neighbour lit before it was found), not this one come back."""
         lc = self.cfg.lost
         # a head under twice the look's least margin is less than half of its look: the surround
         # would decide the match (a 5 px light's look is 14 px of whatever is behind it)

@@ -320,7 +320,8 @@ class _LiveRun:
 
     def _detect_now(self, i: int, frame: np.ndarray, pending: list) -> None:
         """After a jump the tracker has nothing to carry into the new scene: the frame it is on goes
-        to the detector (after the one in progress, if any) and the tracker waits for it, so the
+        to the detector (after the one in progress, if any, and, when the detector has already run
+        on a newer frame and waits for the next, after that one) and the tracker waits for it, so the
         frame is reported with its own detections instead of none (a recogniser never blinder than
         its detector). The source's frames meanwhile are dropped, as live mode does."""
         with self.turn:
