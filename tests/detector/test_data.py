@@ -180,3 +180,43 @@ def test_distractors_are_drawn_around_the_lights_and_add_no_box(tmp_path):
     assert all(len(ds[i][1]) == 0 for i in range(8))    # background: no box
     drawn = [float((ds[i][0] - plain[i][0]).abs().max()) for i in range(8)]   # the same window, drawn on or not
     assert sum(v > 0.1 for v in drawn) >= 6, drawn
+
+
+def test_real_light_crops_are_pasted_as_their_housing_with_their_colour_at_most_twice_their_size(tmp_path):
+    for colour, bgr in (("red", (40, 40, 220)), ("green", (120, 200, 40))):
+        (tmp_path / "crops" / colour).mkdir(parents=True)
+        head = np.full((60, 30, 3), 235, np.uint8)                 # pale sky around the housing
+        head[3:57, 3:27] = 30
+        cv2.circle(head, (15, 16 if colour == "red" else 44), 8, bgr, -1)
+        cv2.imwrite(str(tmp_path / "crops" / colour / "a.png"), head)
+    cv2.imwrite(str(tmp_path / "bg.png"), np.full((200, 300, 3), 150, np.uint8))
+    s = Sample(tmp_path / "bg.png", 300, 200)
+    model = ModelConfig(input_width=320, input_height=192)
+    data = DataConfig(crop_width=256, crop_height=256, paste_crop_lights=1.0, paste_crops=str(tmp_path / "crops"),
+                      paste_crop_heights=(100.0, 200.0), flip=0.0, brightness=0.0, contrast=0.0, blur=0.0, noise=0.0)
+    ds = CropDataset([s], data, model, length=12, seed=0)
+    seen = set()
+    for i in range(12):
+        image, target = ds[i]
+        assert len(target) >= 1
+        bgr = (image.numpy()[::-1].transpose(1, 2, 0) * 255)
+        for c, x1, y1, x2, y2 in target.numpy():
+            assert 0 <= x1 < x2 <= 256 and 0 <= y1 < y2 <= 256
+            assert 88 <= y2 - y1 <= 110                        # the housing (54 of 60 px) at 100-120 px: at most twice
+            assert abs((x2 - x1) / (y2 - y1) - 24 / 54) < 0.06  # the housing's shape, not the crop's
+            inner = bgr[int(y1) + 3:int(y2) - 3, int(x1) + 3:int(x2) - 3]
+            assert inner.mean() < 100                           # the dark housing is there
+            margin = bgr[max(0, int(y1) - 5):int(y1) - 2, int(x1):int(x2)]
+            assert len(margin) == 0 or margin.mean() < 160      # the pale margin (235) faded into the scene (114-150)
+            seen.add(int(c))
+    assert seen == {LightState.RED.detector_class(), LightState.GREEN.detector_class()}
+
+
+def test_pasting_real_light_crops_without_a_crop_folder_is_one_clear_error(tmp_path):
+    import pytest
+
+    from tlr.errors import TlrError
+    cv2.imwrite(str(tmp_path / "bg.png"), np.full((200, 300, 3), 190, np.uint8))
+    with pytest.raises(TlrError, match="paste_crops"):
+        CropDataset([Sample(tmp_path / "bg.png", 300, 200)], DataConfig(paste_crop_lights=0.5),
+                    ModelConfig(input_width=320, input_height=192), length=1, seed=0)

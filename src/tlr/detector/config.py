@@ -97,6 +97,11 @@ class DataConfig:
     paste_distractors: float = 0.0     # probability of drawing 1-3 things that are not lights into a crop (hard
                                        # negatives, no box): sign panels (some flush beside a labelled light), car
                                        # tail-light pairs, street lamps on posts, overhead wires, bare branches
+    paste_crop_lights: float = 0.0     # probability of pasting 1-2 of the real light crops in data.paste_crops (a
+                                       # red/ yellow/ green/ folder: heads photographed close, 30-140 px, mostly
+                                       # against the sky) into a crop, at up to twice their own size: real heads
+                                       # larger than the labelled images' (whose lights are small at the input)
+    paste_crop_heights: tuple[float, float] = (24.0, 200.0)  # their height in network pixels, log-uniform
     paste_synth_empty: bool = False    # paste them only into crops that show no real light (so that no real
                                        # light's crop is changed: the real sources keep all their own samples)
 

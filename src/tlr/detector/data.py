@@ -49,6 +49,16 @@ class CropDataset(torch.utils.data.Dataset):
                 else:
                     self.negatives[str(smp.image)] = neg
 
+        self.crop_lights: list[tuple[LightState, str]] = []   # data.paste_crops' real crops, for paste_crop_lights
+        if data.paste_crop_lights:
+            from tlr.errors import TlrError
+            from tlr.synth.generator import CropPaster
+            if not data.paste_crops:
+                raise TlrError("data.paste_crop_lights needs data.paste_crops (a folder of red/, yellow/, green/ light crops)")
+            for state, paths in CropPaster(data.paste_crops).crops.items():
+                self.crop_lights += [(state, str(p)) for p in paths]
+        self._crop_cache: dict[str, np.ndarray] = {}
+
     def __len__(self) -> int:
         return self.length
 
@@ -73,6 +83,8 @@ class CropDataset(torch.utils.data.Dataset):
         crop, boxes, cls = self._geometry(s, img, rng)
         if self.data.paste_lights and rng.random() < self.data.paste_lights:
             boxes, cls = self._paste(crop, boxes, cls, rng)
+        if self.data.paste_crop_lights and rng.random() < self.data.paste_crop_lights:
+            boxes, cls = self._paste_crop_lights(crop, boxes, cls, rng)
         if (self.data.paste_synth and rng.random() < self.data.paste_synth
                 and not (self.data.paste_synth_empty and len(cls))):
             boxes, cls = paste_rendered(crop, boxes, cls, rng, self.data)
@@ -187,6 +199,41 @@ class CropDataset(torch.utils.data.Dataset):
             cls.append(LightState(int(src.states[k])).detector_class())
         return np.array(boxes, np.float32).reshape(-1, 4), np.array(cls, np.int64)
 
+    def _paste_crop_lights(self, crop: np.ndarray, boxes: np.ndarray, cls: np.ndarray, rng: np.random.Generator):
+        """Paste 1-2 of the real light crops (``data.paste_crops``: each image is one head, cut
+        close around its housing, with a margin of sky or street) at a height in
+        ``data.paste_crop_heights``, never more than twice their own size. The margin is faded out
+        (whatever is close to the colour of the crop's own edge becomes transparent, softly), so that
+        no pale rectangle marks a pasted head, and the box is what stays: the housing. Skipped where
+        it would overlap a box already there."""
+        d = self.data
+        ch, cw = crop.shape[:2]
+        boxes, cls = list(boxes), list(cls)
+        for _ in range(int(rng.integers(1, 3))):
+            state, path = self.crop_lights[int(rng.integers(len(self.crop_lights)))]
+            src = self._crop_cache.get(path)
+            if src is None:
+                src = self._crop_cache[path] = read_image(path)
+            sh, sw = src.shape[:2]
+            h = min(math.exp(rng.uniform(*np.log(d.paste_crop_heights))), 2.0 * sh, 0.9 * ch)
+            ph, pw = max(2, int(round(h))), max(2, int(round(h * sw / sh)))
+            if pw >= cw or ph >= ch:
+                continue
+            px, py = int(rng.integers(0, cw - pw)), int(rng.integers(0, ch - ph))
+            region = np.array([px, py, px + pw, py + ph], np.float32)
+            if boxes and (iou_matrix(region[None], np.array(boxes)) > 0).any():
+                continue
+            patch = cv2.resize(src, (pw, ph), interpolation=cv2.INTER_AREA if ph < sh else cv2.INTER_LINEAR)
+            alpha = _housing_alpha(patch.astype(np.float32))
+            ys, xs = np.nonzero(alpha > 0.5)
+            if len(ys) < 0.2 * pw * ph:
+                continue
+            dst = crop[py:py + ph, px:px + pw].astype(np.float32)
+            crop[py:py + ph, px:px + pw] = (alpha[..., None] * patch + (1 - alpha[..., None]) * dst).astype(np.uint8)
+            boxes.append(np.array([px + xs.min(), py + ys.min(), px + xs.max() + 1, py + ys.max() + 1], np.float32))
+            cls.append(state.detector_class())
+        return np.array(boxes, np.float32).reshape(-1, 4), np.array(cls, np.int64)
+
     def _photometric(self, crop: np.ndarray, boxes: np.ndarray, rng: np.random.Generator):
         """Camera and weather changes that keep the lamp's hue: colour temperature, gamma,
         saturation, haze, vignetting, brightness/contrast, blur, noise, JPEG; then the flip."""
@@ -217,6 +264,21 @@ class CropDataset(torch.utils.data.Dataset):
             boxes = boxes.copy()
             boxes[:, [0, 2]] = cw - boxes[:, [2, 0]]
         return f, boxes
+
+
+def _housing_alpha(patch: np.ndarray) -> np.ndarray:
+    """Opacity of a light crop's pixels: 0 where they are close to the colour of the crop's own edge
+    (the sky or street around the housing), 1 where they differ from it by 45 or more (of 255, the
+    length of the BGR difference) and inside the housing (a lamp as pale as the sky is not a hole),
+    smoothed by a pixel."""
+    ring = np.concatenate([patch[:2].reshape(-1, 3), patch[-2:].reshape(-1, 3),
+                           patch[:, :2].reshape(-1, 3), patch[:, -2:].reshape(-1, 3)])
+    dist = np.linalg.norm(patch - np.median(ring, 0), axis=2)
+    alpha = np.clip((dist - 15) / 30, 0, 1).astype(np.float32)
+    outside = np.pad((alpha < 0.5).astype(np.uint8), 1, constant_values=1)
+    cv2.floodFill(outside, None, (0, 0), 2)          # the margin: what the crop's edge reaches
+    alpha[outside[1:-1, 1:-1] == 1] = 1.0            # enclosed by the housing: part of it
+    return cv2.GaussianBlur(alpha, (0, 0), 1.0)
 
 
 #: states of the rendered lit heads and how often each is drawn (``paste_synth_off`` adds dark heads)
