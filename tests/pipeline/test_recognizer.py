@@ -574,3 +574,92 @@ def test_a_neighbour_lit_first_does_not_take_a_lost_light_that_is_still_there():
     assert then == first
     first, then = ids_on_the_second(two_heads(100, 140), still_there=2.0)   # the rule off
     assert then == first
+
+
+def test_a_flashing_head_stays_where_it_is_when_a_lit_neighbour_is_boxed_beside_it():
+    """Flashing seed 31's case: a head flashes (0.5 s lit, 0.5 s dark) in antiphase with a head 0.7
+    of its height beside it; the detector finds the dark head in its dark phases too, but the
+    windows around it box only the lit neighbour. Once it is reported flashing, the dark head keeps
+    its id where it is in every dark phase (``dark_hold.when_dark``); with the rule off, the window
+    moves its id onto the neighbour."""
+    lit = lambda i: (i // 15) % 2 == 0   # noqa: E731
+
+    def frame(i):
+        f = two_heads(150, 172)
+        f[102:111, (174 if lit(i) else 152):(182 if lit(i) else 160)] = (45, 45, 50)   # one of the two dark
+        return f
+    off, red = (0.02, 0.02, 0.02, 0.94), (0.9, 0.05, 0.03, 0.02)
+    a_box, b_box = [149, 99, 163, 131], [171, 99, 185, 131]
+    dets_at = lambda i: Detections(np.array([a_box] + ([] if lit(i) else [b_box]), np.float32).reshape(-1, 4),   # noqa: E731
+                                   score=np.array([0.8] + ([] if lit(i) else [0.9])),
+                                   data={"class_probs": np.array([red if lit(i) else off] + ([] if lit(i) else [red]), np.float32)})
+    neighbour = Detections(np.array([b_box], np.float32), score=np.array([0.9]), data={"class_probs": np.array([red], np.float32)})
+    now = [0]
+    windows = lambda frame, boxes, **kw: [EMPTY if lit(now[0]) else neighbour for _ in boxes]   # noqa: E731
+
+    def a_positions(when_dark):
+        rec = Recognizer(PipelineConfig(seed=0, dark_hold=DarkHoldConfig(when_dark=when_dark)), roi_detector=windows)
+        outs = []
+        for i in range(150):
+            f = frame(i)
+            now[0] = i
+            rec.track(i, f, i / 30)
+            if i % 3 == 0:
+                rec.apply_detection(i, dets_at(i), i, f)
+            else:
+                rec.refine(i, f)
+            outs.append(rec.output(i, i / 30, f))
+        (a,) = [int(t) for t in outs[10].track_id]
+        flashing = [bool(fl) for o in outs[90:] for t, fl in zip(o.track_id, o.flashing) if int(t) == a]
+        return a, [[float(b[0]) for b, t in zip(o.xyxy, o.track_id) if int(t) == a] for o in outs], flashing
+
+    a, xs, flashing = a_positions(True)
+    assert flashing and np.mean(flashing) >= 0.8                          # it is reported flashing
+    dark_late = [k for k in range(90, 150) if not lit(k)]
+    assert all(xs[k] and abs(xs[k][0] - 149) <= 3 for k in dark_late), [(k, xs[k]) for k in dark_late]
+    assert xs[149] and abs(xs[149][0] - 149) <= 3
+    _, xs, _ = a_positions(False)
+    assert any(x and x[0] > 160 for x in (xs[k] for k in dark_late))       # rule off: its id moved onto the neighbour
+
+
+def test_a_window_does_not_move_a_dark_target_onto_the_lit_head_beside_it():
+    """A head followed for 0.6 s goes dark; the detector finds it dark for 0.4 s more, then no
+    more (``dark_hold.when_dark`` off: the window rule alone), and the windows around it box the head lit 0.7 of its height beside
+    it. The target reads dark (OFF or UNKNOWN), so that box is not its own (``roi.dark_inside``):
+    the target is not moved there. With the rule off, it is."""
+    def frame(i):
+        if i < 18:
+            return frame_with_light(150)
+        f = two_heads(150, 172)
+        f[102:111, 152:160] = (45, 45, 50)
+        return f
+    off = (0.02, 0.02, 0.02, 0.94)
+    dark = Detections(np.array([[149, 99, 163, 131]], np.float32), score=np.array([0.7]),
+                      data={"class_probs": np.array([off], np.float32)})
+    neighbour = Detections(np.array([[171, 99, 185, 131]], np.float32), score=np.array([0.9]),
+                           data={"class_probs": np.array([[0.9, 0.05, 0.03, 0.02]], np.float32)})
+
+    def moved(dark_inside):
+        rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(dark_inside=dark_inside),
+                                        dark_hold=DarkHoldConfig(when_dark=False)),   # the window rule alone
+                         roi_detector=lambda f, boxes, **kw: [neighbour if rec.frame_index >= 30 else EMPTY for _ in boxes])
+        xs, reads = [], []
+        for i in range(45):
+            f = frame(i)
+            rec.track(i, f, i / 30)
+            if i % 3 == 0:
+                rec.apply_detection(i, det(150) if i < 18 else (dark if i < 30 else EMPTY), i, f)
+            else:
+                rec.refine(i, f)
+            o = rec.output(i, i / 30, f)
+            if i == 10:
+                (a,) = [int(t) for t in o.track_id]
+            if i == 29:
+                reads = [s for s, t in zip(o.states, o.track_id) if int(t) == a]
+            if i >= 30:
+                xs += [float(b[0]) for b, t in zip(o.xyxy, o.track_id) if int(t) == a]
+        assert reads and reads[0] in (LightState.OFF, LightState.UNKNOWN), reads   # it read dark by then
+        return any(x > 160 for x in xs)
+
+    assert not moved(0.25)
+    assert moved(-1.0)

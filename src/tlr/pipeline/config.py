@@ -86,6 +86,11 @@ class RoiConfig:
     max_windows_behind: int = 16      # live mode, on a frame when a newer one is already waiting: at most this many
                                       # windows, on the targets corrected longest ago first (0: none, the
                                       # previous behaviour; measured in docs/pipeline.md)
+    dark_inside: float = 0.25         # a target whose state reads OFF or UNKNOWN (at least dark_hold.when_dark_min_px
+                                      # tall) is re-centred by a window's box only if the box's centre lies inside the
+                                      # target's box grown by this share of its size: a window around a dark head finds
+                                      # the lit head beside it, not the dark one (flashing seed 31, frame 64); < 0: no
+                                      # such rule
 
     def validate(self) -> None:
         require(self, size=">=32", small_size=">=0", context=">=1", zoom=">=1", max_targets=">=0", max_shift=">0",
@@ -164,10 +169,26 @@ class DarkHoldConfig:
                                       # a real head gone dark measured 0.58-0.68 against it, benchmarks/real_flashing.py;
                                       # 0.7 held none of them) ...
     texture_min_px: float = 12.0      # ... for lights at least this tall (smaller: darkness and place decide)
+    when_dark: bool = True            # a light reported flashing is held as soon as its tracked box reads dark (no lit
+                                      # lamp, and its brightest pixels darker by min_darkening), not only once the
+                                      # buffer would end it: the detector often still finds a dark head, so the buffer
+                                      # never ends it, and the tracker, which follows colour, and the windows around it
+                                      # walk it onto a lit neighbour (flashing seed 31, frames 64-160). While held so,
+                                      # a box that shows no lit lamp confirms it without moving it, and a box farther
+                                      # than pinned_shift from where it is held does not correct it. Such a hold that
+                                      # loses the head's look hands the target back to the tracker instead of ending it
+                                      # (a 12 px synthetic lamp reads dark on a lit frame now and then). Only for
+                                      # flashing lights: on ordinary drives 31 of 33 such holds were on lit lights whose
+                                      # small lamps read dark on a frame (synthetic seed 22)
+    when_dark_min_px: float = 10.0    # ... for heads at least this tall (on smaller ones a box carried a pixel off
+                                      # reads dark while the lamp is lit: blind flashing seed 31's 6 px heads were held
+                                      # lit); roi.dark_inside uses the same limit
+    pinned_shift: float = 0.5         # ... the distance, in its heights, beyond which a box is another head (a lit
+                                      # neighbour), not this one relit
 
     def validate(self) -> None:
         require(self, max_s=">=0", min_age_s=">=0", min_hits=">=1", min_darkening="0..255", min_contrast=">=0", min_correlation="-1..1", min_similarity="0..1",
-                texture_min_px=">=0")
+                texture_min_px=">=0", when_dark_min_px=">=0", pinned_shift=">0")
 
 
 @dataclass(frozen=True)

@@ -15,9 +15,10 @@ of its boxes at once, *unconfirmed* (``data["confirmed"]`` False) until a later 
 finds it again: on sparse frames the recogniser reports what its detector sees, never less.
 
 A lit target whose lamps go dark (a flashing cycle's dark phase, a head between colours) is
-often not detected; where the buffer would end it, it is *held* while the head is still there
-(``dark_hold``): pinned where it was, moving on at its last motion, reported with the state its
-dark lamps show (OFF, or flashing), for at most ``dark_hold.max_s``. A target that does end is
+often not detected; where the buffer would end it, or (a flashing light, 10 px and more) as soon
+as its box reads dark, it is *held* while the head is still there (``dark_hold``): pinned where it was by its
+grey look, moving on at its last motion, reported with the state its dark lamps show (OFF, or
+flashing), for at most ``dark_hold.max_s``; a box beside it (a lit neighbour) does not move it. A target that does end is
 *lost, not forgotten* (``lost``): a new target matching it resumes its id and history. Held and
 lost targets, which nothing sees, are carried each frame where the camera's turn takes the scene
 (``camera_motion``); a lost one also heads on at its own motion beyond the camera's.
@@ -82,6 +83,7 @@ class Hold:
     box: np.ndarray
     look: np.ndarray
     dark: float = 0.0   # the brightest pixel around it (``_margin_box``) when the hold began
+    early: bool = False  # begun as its lamps went dark (``dark_hold.when_dark``), not when the buffer would end it
 
 
 @dataclass
@@ -165,6 +167,18 @@ class Recognizer:
         self.current = self.tracker.update(frame)
         self.frame_index = index
         self._fresh = set()
+        if self.cfg.dark_hold.when_dark:
+            for tid, box in zip(self.current.track_id, self.current.xyxy):
+                # dark where the tracker has it now too, and darker than its lamps were (a lit
+                # light the car approaches leaves the box a detection last put it in, and is
+                # followed by the tracker; the colour cue alone reads some lit lamps dark)
+                target, at = self.targets[int(tid)], self._clip(box, frame)
+                if target.held is None and self._pinned(box) and target.brightness is not None \
+                        and target.filter.flashing \
+                        and target.brightness - _brightness(frame, at) >= self.cfg.dark_hold.min_darkening \
+                        and self._reads_dark(frame, at):
+                    if self._hold(int(tid), index, frame):
+                        self.targets[int(tid)].held.early = True
         if self._pin_held(index, frame):
             self.current = self.tracker.boxes()
         self._remember(index)
@@ -210,12 +224,17 @@ class Recognizer:
         vouch = None
         if self.cfg.lost.enabled and self.lost:   # a lost light seen again resumes after lost.resume_hits
             vouch = lambda box, hits: hits >= self.cfg.lost.resume_hits and self._resumes_alone(box, then, index)  # noqa: E731
-        decision = self.buffer.step(dets.xyxy, dets.score, then, det_index, vouch=vouch)
+        decision = self.buffer.step(dets.xyxy, dets.score, then, det_index, vouch=vouch,
+                                    allow=self._pinned_allow(then, dets.xyxy))
         vouched = set(decision.vouched)
         probs = dets.data.get("class_probs")
         for tid, di in decision.corrections:
             if det_index == index:
                 self._fresh.add(tid)
+            if self._still_dark(tid, seen, self._clip(dets.xyxy[di], seen)):   # found dark where it is held: confirmed, not moved
+                self.targets[tid].hits += 1
+                self.targets[tid].held.t = self._t
+                continue
             self.targets[tid].corrected, self.targets[tid].confirmed = det_index, True
             self.targets[tid].held = None
             self.targets[tid].hits += 1
@@ -299,8 +318,14 @@ class Recognizer:
             if dist[j] > rc.max_shift * h[j]:
                 continue
             tid = int(cur.track_id[k])
+            if not self._near_hold(tid, d.xyxy[j]) or not self._window_may_move(tid, cur.xyxy[k], d.xyxy[j]):
+                continue
             box = self._clip(d.xyxy[j], frame)
             if not _usable(box):
+                continue
+            if self._still_dark(tid, frame, box):   # its grey look pins it better than a box on a dark head
+                if rc.keeps_alive:
+                    self.buffer.seen(tid)
                 continue
             self.tracker.correct(tid, frame, box, update_template=rc.update_template)
             self.targets[tid].corrected, self.targets[tid].confirmed = index, True
@@ -364,12 +389,15 @@ class Recognizer:
         w, h = box[2] - box[0], box[3] - box[1]
         return bool(max(w, h) < self.cfg.tracking.min_box_px or w <= 0 or h <= 0)
 
-    def _release_held_near(self, box: np.ndarray) -> None:
+    def _release_held_near(self, box: np.ndarray, frame: np.ndarray) -> None:
         """A new target starts near a held one (the lamp lit again where the held box lagged
-        behind it): the held one ends into the lost memory, so that the new one resumes it."""
+        behind it): the held one ends into the lost memory, so that the new one resumes it; not
+        while it is still seen dark where it is held and the new box is away from there."""
         lc = self.cfg.lost
         c = xyxy_to_cxcywh(np.asarray(box, np.float32)[None])[0]
         for tid in [t for t, tg in self.targets.items() if tg.held is not None]:
+            if not self._near_hold(tid, box) and self._still_dark(tid, frame, self._clip(self.targets[tid].held.box, frame)):
+                continue   # still seen dark where it is held: the new light is its neighbour
             p = xyxy_to_cxcywh(self.targets[tid].held.box[None])[0]
             h = max(float(c[3]), float(p[3]), 2.0)
             ratio = max(c[3], 1e-3) / max(p[3], 1e-3)
@@ -379,7 +407,7 @@ class Recognizer:
                 self.buffer.forget(tid)
 
     def _start(self, seen: np.ndarray, box: np.ndarray, at: np.ndarray, v: np.ndarray, probs, index: int) -> int:
-        self._release_held_near(at)
+        self._release_held_near(at, seen)
         tid = self.tracker.add(seen, box, at=at, velocity=(float(v[0]), float(v[1])))
         old = self._match_lost(tid, at, index, seen)
         if old is not None:   # a lost target seen again: its id, history and flashing evidence
@@ -474,6 +502,56 @@ class Recognizer:
             return True
         return self._t - target.held.t <= dc.max_s
 
+    def _near_hold(self, tid: int, box: np.ndarray) -> bool:
+        """False if ``tid`` is held since its lamps went dark (``dark_hold.when_dark``) and ``box``
+        lies farther from where it is held than ``dark_hold.pinned_shift`` of its height: another
+        head, not this one relit."""
+        target = self.targets.get(tid)
+        if target is None or target.held is None or not target.held.early:
+            return True
+        held = target.held.box
+        h = max(float(held[3] - held[1]), 2.0)
+        return float(centre_distance(held[None], np.asarray(box, np.float32)[None])[0, 0]) <= self.cfg.dark_hold.pinned_shift * h
+
+    def _window_may_move(self, tid: int, box: np.ndarray, found: np.ndarray) -> bool:
+        """A target that reads dark (OFF or UNKNOWN), at least ``dark_hold.when_dark_min_px`` tall, is
+        re-centred by a window's box ``found`` only if its centre lies inside ``box`` grown by
+        ``roi.dark_inside``."""
+        g = self.cfg.roi.dark_inside
+        if g < 0 or float(box[3] - box[1]) < self.cfg.dark_hold.when_dark_min_px \
+                or self.targets[tid].filter.state not in (LightState.OFF, LightState.UNKNOWN):
+            return True   # (a tiny light's window box lands a pixel or two off its drifted box)
+        cx, cy = (found[0] + found[2]) / 2, (found[1] + found[3]) / 2
+        w, h = box[2] - box[0], box[3] - box[1]
+        return bool(box[0] - g * w <= cx <= box[2] + g * w and box[1] - g * h <= cy <= box[3] + g * h)
+
+    def _pinned(self, box: np.ndarray) -> bool:
+        """A head tall enough (``dark_hold.when_dark_min_px``) for ``dark_hold.when_dark``."""
+        dc = self.cfg.dark_hold
+        return dc.when_dark and float(box[3] - box[1]) >= dc.when_dark_min_px
+
+    def _still_dark(self, tid: int, frame: np.ndarray, box: np.ndarray) -> bool:
+        """``tid`` is held since its lamps went dark (``dark_hold.when_dark``) and ``box`` on ``frame``
+        shows no lit lamp: a box there confirms it but does not move it (the detector boxes a dark head beside a lit one
+        loosely, and a window's box walks it onto the neighbour). A box that shows a lit lamp ends
+        the hold as before."""
+        target = self.targets.get(tid)
+        if not (target is not None and target.held is not None and target.held.early):
+            return False
+        return self._reads_dark(frame, box)
+
+    def _reads_dark(self, frame: np.ndarray, box: np.ndarray) -> bool:
+        """``box`` on ``frame`` shows no lit lamp (the colour cue reads it dark)."""
+        return _usable(box) and int(np.argmax(light_colour(frame, box, None, self.cfg.colour))) == 3
+
+    def _pinned_allow(self, tracks: dict[int, np.ndarray], boxes: np.ndarray) -> np.ndarray | None:
+        """For the buffer: (targets, detections) pairs that may match, False where a held target
+        would be corrected by a box away from its hold (``_near_hold``); None when nothing is held."""
+        ids = list(tracks)
+        if not any(t in self.targets and self.targets[t].held is not None for t in ids) or not len(boxes):
+            return None
+        return np.array([[self._near_hold(t, b) for b in boxes] for t in ids], bool).reshape(len(ids), len(boxes))
+
     def _pin_held(self, index: int, frame: np.ndarray) -> bool:
         """Each frame: a held target is found again by matching its grey look near where it was
         (the particle filter, which follows colour too, drifts off a dark head), or ends, into the
@@ -486,7 +564,9 @@ class Recognizer:
             if box is None and self._t - hold.t <= dc.max_s and _usable(self._clip(hold.box, frame)):
                 if _peak(frame, hold.box) - hold.dark >= dc.min_darkening:
                     box = hold.box   # its lamp lit again (the dark look no longer matches): stays for the detector
-            if box is None:
+            if box is None and hold.early and self._t - hold.t <= dc.max_s:
+                self.targets[tid].held = None   # not the dark head it looked like: the tracker follows it again
+            elif box is None:
                 self._drop(tid, lost=True)
                 self.buffer.forget(tid)
             else:

@@ -42,11 +42,14 @@ class BufferDecision:
                                                                       # on the caller's word (``vouch``)
 
 
-def _match(a: np.ndarray, b: np.ndarray, max_dist_h: float) -> list[tuple[int, int]]:
-    """Greedy nearest-centre matching of boxes a (N, 4) to b (M, 4) within max_dist_h box heights."""
+def _match(a: np.ndarray, b: np.ndarray, max_dist_h: float, allow: np.ndarray | None = None) -> list[tuple[int, int]]:
+    """Greedy nearest-centre matching of boxes a (N, 4) to b (M, 4) within max_dist_h box heights;
+    ``allow`` (N, M) bool, when given, rules out the pairs it marks False."""
     if len(a) == 0 or len(b) == 0:
         return []
     d = centre_distance(a, b)
+    if allow is not None:
+        d = np.where(allow, d, np.inf)
     ha = (a[:, 3] - a[:, 1])[:, None]
     hb = (b[:, 3] - b[:, 1])[None, :]
     limit = max_dist_h * np.maximum(np.maximum(ha, hb), 2.0)
@@ -85,12 +88,14 @@ class InterFrameBuffer:
         self._misses[track_id] = self.cfg.max_misses - 1
 
     def step(self, detections: np.ndarray, scores: np.ndarray, tracks: dict[int, np.ndarray],
-             frame_index: int = 0, vouch=None) -> BufferDecision:
+             frame_index: int = 0, vouch=None, allow: np.ndarray | None = None) -> BufferDecision:
         """One detection round: ``detections`` (N, 4) computed on frame ``frame_index``,
         ``tracks`` the targets' boxes on that same frame (id -> (4,)). A new target comes with
         the candidate box that it confirmed and that box's frame (its motion so far).
         ``vouch(box, hits) -> bool``, when given, lets a candidate with fewer than
-        ``confirm_hits`` hits enter now (a lost target seen again where it was heading)."""
+        ``confirm_hits`` hits enter now (a lost target seen again where it was heading).
+        ``allow`` (targets in ``tracks``' order, detections) bool: pairs that may match (a held
+        dark head is not corrected by its lit neighbour's box); all when None."""
         c = self.cfg
         keep = np.nonzero(np.asarray(scores) >= c.min_score)[0]
         dets = np.asarray(detections, np.float32).reshape(-1, 4)[keep]
@@ -100,7 +105,8 @@ class InterFrameBuffer:
         # 1. detections near a target correct it
         matched_dets = set()
         confirmed = set()
-        for ti, di in _match(track_boxes, dets, c.match_distance):
+        allowed = None if allow is None else np.asarray(allow, bool).reshape(len(ids), -1)[:, keep]
+        for ti, di in _match(track_boxes, dets, c.match_distance, allowed):
             out.corrections.append((ids[ti], int(keep[di])))
             matched_dets.add(di)
             confirmed.add(ids[ti])
