@@ -33,6 +33,7 @@ roi:                       # the detector on a window around each tracked light,
   update_template: false   # a window's box does not renew the appearance template (detections do)
   keeps_alive: false       # a window finding a target does not count as a confirming detection
   max_windows_behind: 16   # live mode, when a newer frame is already waiting: this many windows, stalest targets first
+  dark_inside: 0.25        # a dark target (OFF/UNKNOWN, >= dark_hold.when_dark_min_px) moves only to a window box centred inside it (grown by this); < 0: off
 scene_cut:                 # a frame showing another place (video cut, camera restart) ends every target
   enabled: true
   max_correlation: 0.7     # 32x18 grey thumbnails correlating less than this with the previous frame's ...
@@ -59,6 +60,9 @@ dark_hold:                 # a lit light the buffer would end is held (OFF) whil
   min_correlation: 0.6     # that grey look, each frame, correlates at least this with the hold's first
   min_similarity: 0.55     # its texture (LBP, Bhattacharyya) at least this alike to the template (lamp lit) ...
   texture_min_px: 12.0     # ... for lights this tall or taller (smaller: darkness and place decide)
+  when_dark: true          # a light reported flashing is held as soon as its box reads dark, and pinned while dark ...
+  when_dark_min_px: 10.0   # ... if at least this tall ...
+  pinned_shift: 0.5        # ... a box farther than this many of its heights from the hold is another head
 camera_motion:             # lost targets and held heads are carried where the camera's turn takes them
   enabled: true
   width: 320               # the frame is followed at this width

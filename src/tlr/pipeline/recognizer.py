@@ -16,10 +16,10 @@ finds it again: on sparse frames the recogniser reports what its detector sees, 
 
 A lit target whose lamps go dark (a flashing cycle's dark phase, a head between colours) is
 often not detected; where the buffer would end it, or (a flashing light, 10 px and more) as soon
-as its box reads dark, it is *held* while the head is still there (``dark_hold``): pinned where it was by its
-grey look, moving on at its last motion, reported with the state its dark lamps show (OFF, or
-flashing), for at most ``dark_hold.max_s``; a box beside it (a lit neighbour) does not move it. A target that does end is
-*lost, not forgotten* (``lost``): a new target matching it resumes its id and history. Held and
+as its box reads dark, it is *held* while the head is still there (``dark_hold``): pinned where it
+was by its grey look, moving on at its last motion, reported with the state its dark lamps show
+(OFF, or flashing), for at most ``dark_hold.max_s``; a box beside it (a lit neighbour) does not
+move it. A target that does end is *lost, not forgotten* (``lost``): a new target matching it resumes its id and history. Held and
 lost targets, which nothing sees, are carried each frame where the camera's turn takes the scene
 (``camera_motion``); a lost one also heads on at its own motion beyond the camera's.
 
@@ -169,16 +169,17 @@ class Recognizer:
         self._fresh = set()
         if self.cfg.dark_hold.when_dark:
             for tid, box in zip(self.current.track_id, self.current.xyxy):
+                target = self.targets[int(tid)]
+                if target.held is not None or not target.filter.flashing or target.brightness is None \
+                        or not self._tall_enough(box):
+                    continue
                 # dark where the tracker has it now too, and darker than its lamps were (a lit
                 # light the car approaches leaves the box a detection last put it in, and is
                 # followed by the tracker; the colour cue alone reads some lit lamps dark)
-                target, at = self.targets[int(tid)], self._clip(box, frame)
-                if target.held is None and self._pinned(box) and target.brightness is not None \
-                        and target.filter.flashing \
-                        and target.brightness - _brightness(frame, at) >= self.cfg.dark_hold.min_darkening \
-                        and self._reads_dark(frame, at):
-                    if self._hold(int(tid), index, frame):
-                        self.targets[int(tid)].held.early = True
+                at = self._clip(box, frame)
+                if target.brightness - _brightness(frame, at) >= self.cfg.dark_hold.min_darkening \
+                        and self._reads_dark(frame, at) and self._hold(int(tid), index, frame):
+                    target.held.early = True
         if self._pin_held(index, frame):
             self.current = self.tracker.boxes()
         self._remember(index)
@@ -518,23 +519,23 @@ class Recognizer:
         re-centred by a window's box ``found`` only if its centre lies inside ``box`` grown by
         ``roi.dark_inside``."""
         g = self.cfg.roi.dark_inside
-        if g < 0 or float(box[3] - box[1]) < self.cfg.dark_hold.when_dark_min_px \
+        if g < 0 or not self._tall_enough(box) \
                 or self.targets[tid].filter.state not in (LightState.OFF, LightState.UNKNOWN):
             return True   # (a tiny light's window box lands a pixel or two off its drifted box)
         cx, cy = (found[0] + found[2]) / 2, (found[1] + found[3]) / 2
         w, h = box[2] - box[0], box[3] - box[1]
         return bool(box[0] - g * w <= cx <= box[2] + g * w and box[1] - g * h <= cy <= box[3] + g * h)
 
-    def _pinned(self, box: np.ndarray) -> bool:
-        """A head tall enough (``dark_hold.when_dark_min_px``) for ``dark_hold.when_dark``."""
-        dc = self.cfg.dark_hold
-        return dc.when_dark and float(box[3] - box[1]) >= dc.when_dark_min_px
+    def _tall_enough(self, box: np.ndarray) -> bool:
+        """A head tall enough (``dark_hold.when_dark_min_px``) for ``dark_hold.when_dark`` and
+        ``roi.dark_inside``."""
+        return float(box[3] - box[1]) >= self.cfg.dark_hold.when_dark_min_px
 
     def _still_dark(self, tid: int, frame: np.ndarray, box: np.ndarray) -> bool:
-        """``tid`` is held since its lamps went dark (``dark_hold.when_dark``) and ``box`` on ``frame``
-        shows no lit lamp: a box there confirms it but does not move it (the detector boxes a dark head beside a lit one
-        loosely, and a window's box walks it onto the neighbour). A box that shows a lit lamp ends
-        the hold as before."""
+        """``tid`` is held since its lamps went dark (``dark_hold.when_dark``) and ``box`` on
+        ``frame`` shows no lit lamp: a box there confirms it but does not move it (the detector
+        boxes a dark head beside a lit one loosely, and a window's box walks it onto the
+        neighbour). A box that shows a lit lamp ends the hold as before."""
         target = self.targets.get(tid)
         if not (target is not None and target.held is not None and target.held.early):
             return False
@@ -545,10 +546,12 @@ class Recognizer:
         return _usable(box) and int(np.argmax(light_colour(frame, box, None, self.cfg.colour))) == 3
 
     def _pinned_allow(self, tracks: dict[int, np.ndarray], boxes: np.ndarray) -> np.ndarray | None:
-        """For the buffer: (targets, detections) pairs that may match, False where a held target
-        would be corrected by a box away from its hold (``_near_hold``); None when nothing is held."""
+        """For the buffer: (targets, detections) pairs that may match, False where a target held
+        since its lamps went dark would be corrected by a box away from its hold (``_near_hold``);
+        None when no such target is there."""
         ids = list(tracks)
-        if not any(t in self.targets and self.targets[t].held is not None for t in ids) or not len(boxes):
+        held = [self.targets[t].held for t in ids if t in self.targets]
+        if not len(boxes) or not any(h is not None and h.early for h in held):
             return None
         return np.array([[self._near_hold(t, b) for b in boxes] for t in ids], bool).reshape(len(ids), len(boxes))
 
