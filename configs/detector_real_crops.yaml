@@ -5,7 +5,9 @@
 # Why: the labelled images' real lights are small at the detector's input (DTLD's tallest is 122
 # network px, 1 % of its boxes 64 px or more), so every big head the network sees in training is a
 # rendered one or a magnified blur, while a phone or a close junction puts heads at 40-300 px. Same
-# start, steps, seed and schedule as 0.4.0, so the two runs differ in this one change.
+# start, steps, seed and schedule as 0.4.0, so the two runs differ in this one change. The pasted
+# head's box is the housing by the opacity's row and column profiles (session 21; session 20's run
+# took every opaque pixel's extent, poles and mast arms included).
 #   git show 72d78af:src/tlr/models/detector.onnx > runs/detector_v1.onnx
 #   tlr train --config configs/detector_real_crops.yaml
 model:

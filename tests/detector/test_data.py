@@ -185,9 +185,10 @@ def test_distractors_are_drawn_around_the_lights_and_add_no_box(tmp_path):
 def test_real_light_crops_are_pasted_as_their_housing_with_their_colour_at_most_twice_their_size(tmp_path):
     for colour, bgr in (("red", (40, 40, 220)), ("green", (120, 200, 40))):
         (tmp_path / "crops" / colour).mkdir(parents=True)
-        head = np.full((60, 30, 3), 235, np.uint8)                 # pale sky around the housing
-        head[3:57, 3:27] = 30
-        cv2.circle(head, (15, 16 if colour == "red" else 44), 8, bgr, -1)
+        head = np.full((80, 30, 3), 235, np.uint8)                 # pale sky around the housing
+        head[23:77, 3:27] = 30
+        head[0:23, 13:17] = 30                                     # its pole, up to the crop's edge
+        cv2.circle(head, (15, 36 if colour == "red" else 64), 8, bgr, -1)
         cv2.imwrite(str(tmp_path / "crops" / colour / "a.png"), head)
     cv2.imwrite(str(tmp_path / "bg.png"), np.full((200, 300, 3), 150, np.uint8))
     s = Sample(tmp_path / "bg.png", 300, 200)
@@ -202,8 +203,8 @@ def test_real_light_crops_are_pasted_as_their_housing_with_their_colour_at_most_
         bgr = (image.numpy()[::-1].transpose(1, 2, 0) * 255)
         for c, x1, y1, x2, y2 in target.numpy():
             assert 0 <= x1 < x2 <= 256 and 0 <= y1 < y2 <= 256
-            assert 88 <= y2 - y1 <= 110                        # the housing (54 of 60 px) at 100-120 px: at most twice
-            assert abs((x2 - x1) / (y2 - y1) - 24 / 54) < 0.06  # the housing's shape, not the crop's
+            assert 66 <= y2 - y1 <= 110                        # the housing (54 of 80 px) at 100-160 px: at most twice
+            assert abs((x2 - x1) / (y2 - y1) - 24 / 54) < 0.06  # the housing's shape, not the crop's nor the pole's
             inner = bgr[int(y1) + 3:int(y2) - 3, int(x1) + 3:int(x2) - 3]
             assert inner.mean() < 100                           # the dark housing is there
             margin = bgr[max(0, int(y1) - 5):int(y1) - 2, int(x1):int(x2)]

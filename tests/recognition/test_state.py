@@ -239,3 +239,42 @@ def test_a_lit_run_as_long_as_a_phase_is_a_phase_at_30_fps():
     f = LightStateFilter(StateConfig(flash_min_lit_share=0.05))
     out = feed(f, ([YELLOW] * 2 + [OFF] * 28) * 4)              # two frames: still a misreading, OFF
     assert not any(fl for _, fl, _ in out)
+
+
+def _lit_share_run(pattern, gap: tuple[int, int], frames: int) -> tuple[list[bool], LightStateFilter]:
+    """``pattern(k)``: frame k's reading; the light is not seen from ``gap[0]`` to ``gap[1]`` (its
+    track lost, then resumed: ``note_dark``). Returns whether each seen frame is reported flashing."""
+    f = LightStateFilter()
+    out, k = [], 0
+    while k < frames:
+        if k == gap[0]:
+            f.note_dark(gap[0] / 30, gap[1] / 30 - 1e-3)
+            k = gap[1]
+            continue
+        out.append(f.update(k / 30, pattern(k))[1])
+        k += 1
+    return out, f
+
+
+def test_a_whole_lit_phase_lost_in_a_gap_does_not_halve_the_lit_share():
+    """Seen on flashing seed 31: a 7 px red's track was lost for 1.7 s and resumed; the gap hid a
+    whole lit phase, so the lit starts on either side of it were two periods apart and the lit
+    phases looked like a sixth of the period: red, never flashing. The lit share is of the lit and
+    dark time (lit 1/3 here), a dark phase read dark counting its dark frames, not the gap inside it.
+    And a flashing lamp shows one colour in every lit phase: seen on synthetic seed 22, a red head
+    read yellow and red for 12 frames, lost for 1.8 s, then turning green, is not a flashing yellow
+    (its two lit runs, either side of a gap, show two colours)."""
+    flashing = lambda k: RED if k % 30 < 10 else OFF          # lit 10 frames, dark 20 (1 Hz at 30 fps)
+    out, f = _lit_share_run(flashing, (45, 85), 150)          # lost from mid-dark of cycle 1 to mid-dark of 2
+    assert all(out[-20:]) and f.state is LightState.RED
+    # seed 22's history: seen red, lost; read yellow and red for 12 frames, lost 1.8 s; green
+    f = LightStateFilter()
+    reads = {k: RED for k in range(4)} | {k: YELLOW if k < 75 or k in (76, 77) else RED for k in range(69, 81)}
+    reads |= {k: GREEN for k in range(135, 150)}
+    out, last = [], None
+    for k in sorted(reads):
+        if last is not None and k > last + 1:
+            f.note_dark((last + 1) / 30, k / 30 - 1e-3)
+        out.append(f.update(k / 30, reads[k])[1])
+        last = k
+    assert not any(out)

@@ -225,12 +225,12 @@ class CropDataset(torch.utils.data.Dataset):
                 continue
             patch = cv2.resize(src, (pw, ph), interpolation=cv2.INTER_AREA if ph < sh else cv2.INTER_LINEAR)
             alpha = _housing_alpha(patch.astype(np.float32))
-            ys, xs = np.nonzero(alpha > 0.5)
-            if len(ys) < 0.2 * pw * ph:
+            if (alpha > 0.5).sum() < 0.2 * pw * ph:
                 continue
+            x1, y1, x2, y2 = _housing_box(alpha)
             dst = crop[py:py + ph, px:px + pw].astype(np.float32)
             crop[py:py + ph, px:px + pw] = (alpha[..., None] * patch + (1 - alpha[..., None]) * dst).astype(np.uint8)
-            boxes.append(np.array([px + xs.min(), py + ys.min(), px + xs.max() + 1, py + ys.max() + 1], np.float32))
+            boxes.append(np.array([px + x1, py + y1, px + x2, py + y2], np.float32))
             cls.append(state.detector_class())
         return np.array(boxes, np.float32).reshape(-1, 4), np.array(cls, np.int64)
 
@@ -279,6 +279,19 @@ def _housing_alpha(patch: np.ndarray) -> np.ndarray:
     cv2.floodFill(outside, None, (0, 0), 2)          # the margin: what the crop's edge reaches
     alpha[outside[1:-1, 1:-1] == 1] = 1.0            # enclosed by the housing: part of it
     return cv2.GaussianBlur(alpha, (0, 0), 1.0)
+
+
+def _housing_box(alpha: np.ndarray) -> tuple[int, int, int, int]:
+    """The housing's box in a light crop's opacity: the rows and columns whose opaque share is at
+    least half the largest row's or column's. A pole or mast arm that reaches the crop's edge stays
+    opaque (it is part of the picture) but is thin across, so it does not stretch the box the way the
+    extent of every opaque pixel would."""
+    solid = alpha > 0.5
+    cols = solid.mean(0)
+    xs = np.nonzero(cols >= 0.5 * cols.max())[0]
+    rows = solid[:, xs[0]:xs[-1] + 1].mean(1)          # across the housing's columns only
+    ys = np.nonzero(rows >= 0.3)[0]
+    return int(xs[0]), int(ys[0]), int(xs[-1]) + 1, int(ys[-1]) + 1
 
 
 #: states of the rendered lit heads and how often each is drawn (``paste_synth_off`` adds dark heads)

@@ -38,7 +38,8 @@ class StateConfig:
     flash_min_hz: float = 0.4        # lit/dark alternation frequency band reported as flashing
     flash_max_hz: float = 2.5
     flash_min_cycles: int = 2        # full dark-lit cycles needed in the window
-    flash_min_lit_share: float = 0.25  # lit phases must last this share of the period on average
+    flash_min_lit_share: float = 0.25  # lit phases must last this share of the lit and dark time (a dark
+                                       # phase read dark counts its dark frames, not a gap inside it)
     flash_min_phase_s: float = 0.1   # shorter lit or dark runs inside the history are misreadings, not phases
                                      # (a lamp flashing at up to flash_max_hz is lit and dark 0.2 s each)
     flash_unseen_dark: str = "phase"  # a gap in which the light was not seen at all (its track lost, then
@@ -100,14 +101,15 @@ class LightStateFilter:
             self._history.popleft()
         if len(self._history) < 4:
             return None
-        segments = []  # (is_lit, start, end, seen: a reading in it, not only a gap)
+        segments = []  # (is_lit, start, end, readings in it: 0 where it is only a gap, readings per lit class)
         for ts, k in self._history:
             lit = k not in (3, _UNSEEN)
-            if segments and segments[-1][0] == lit:
-                segments[-1][2] = ts
-                segments[-1][3] = segments[-1][3] or k != _UNSEEN
-            else:
-                segments.append([lit, ts, ts, k != _UNSEEN])
+            if not (segments and segments[-1][0] == lit):
+                segments.append([lit, ts, ts, 0, [0, 0, 0]])
+            segments[-1][2] = ts
+            segments[-1][3] += int(k != _UNSEEN)
+            if lit:
+                segments[-1][4][k] += 1
         if len(segments) < 2 * c.flash_min_cycles:   # a steady light (merging only removes runs)
             return None
         dt = float(np.median(np.diff([ts for ts, _ in self._history])))
@@ -120,7 +122,8 @@ class LightStateFilter:
             length = segments[i][2] - segments[i][1] + dt + 1e-6   # a run exactly that long is a phase
             if length < c.flash_min_phase_s or (not segments[i][3] and length < unseen_min):
                 segments[i - 1][2] = segments[i + 1][2]
-                segments[i - 1][3] = segments[i - 1][3] or segments[i + 1][3]
+                segments[i - 1][3] += segments[i][3] + segments[i + 1][3]
+                segments[i - 1][4] = [a + b + d for a, b, d in zip(*(seg[4] for seg in segments[i - 1:i + 2]))]
                 del segments[i:i + 2]
                 i = max(1, i - 1)
             else:
@@ -137,12 +140,24 @@ class LightStateFilter:
         if period <= 0 or not (c.flash_min_hz <= 1.0 / period <= c.flash_max_hz):
             return None
         # a flashing lamp is lit for a good part of each period; a dark (off) head whose
-        # classifier reads a lit colour on a frame or two now and then is not flashing
-        lit_time = float(np.mean([s[2] - s[1] + dt for s in lit_segments]))
-        if lit_time < c.flash_min_lit_share * period:
+        # classifier reads a lit colour on a frame or two now and then is not flashing. The share
+        # is of the lit time and the dark time, not of the period the lit starts suggest: a gap in
+        # which the track was lost can hide a whole lit phase, and then the lit starts on either
+        # side of it are two periods apart (synthetic flashing seed 31: a 7 px red resumed after
+        # 1.7 s). So a dark phase that was read dark counts the frames read dark, not the gap
+        # inside it; one that is only a gap counts whole (nothing says it hid a lit phase)
+        lit_time = float(sum(s[2] - s[1] + dt for s in lit_segments))
+        dark_time = float(sum(dt * s[3] if s[3] else s[2] - s[1] + dt for s in dark_segments))
+        if lit_time < c.flash_min_lit_share * (lit_time + dark_time):
             return None
-        lit_classes = [k for _, k in self._history if k not in (3, _UNSEEN)]
-        lit = int(np.bincount(lit_classes, minlength=3).argmax())
+        counts = np.sum([seg[4] for seg in segments], axis=0)
+        lit = int(np.argmax(counts))
+        # a flashing lamp shows one colour in every lit phase: flash_min_cycles of them must read
+        # mostly that colour (synthetic seed 22: a red head read yellow and red, lost for 1.8 s and
+        # seen again turning green, is two lit runs of two colours either side of a gap, not a
+        # flashing yellow)
+        if sum(int(np.argmax(seg[4])) == lit and seg[4][lit] > 0 for seg in lit_segments) < c.flash_min_cycles:
+            return None
         # only yellow and red are flashing signals; a green that blinks is not reported as such
         # (and never as a flashing GREEN: a stale permissive colour is the worst error)
         return lit if lit in (0, 1) else None
