@@ -241,18 +241,16 @@ def test_a_lit_run_as_long_as_a_phase_is_a_phase_at_30_fps():
     assert not any(fl for _, fl, _ in out)
 
 
-def _lit_share_run(pattern, gap: tuple[int, int], frames: int) -> tuple[list[bool], LightStateFilter]:
-    """``pattern(k)``: frame k's reading; the light is not seen from ``gap[0]`` to ``gap[1]`` (its
-    track lost, then resumed: ``note_dark``). Returns whether each seen frame is reported flashing."""
+def _feed_with_gaps(reads: dict[int, np.ndarray]) -> tuple[list[bool], LightStateFilter]:
+    """``reads``: frame -> reading; between two frames read, the light is not seen (its track lost,
+    then resumed: ``note_dark``). Returns whether each frame read is reported flashing."""
     f = LightStateFilter()
-    out, k = [], 0
-    while k < frames:
-        if k == gap[0]:
-            f.note_dark(gap[0] / 30, gap[1] / 30 - 1e-3)
-            k = gap[1]
-            continue
-        out.append(f.update(k / 30, pattern(k))[1])
-        k += 1
+    out, last = [], None
+    for k in sorted(reads):
+        if last is not None and k > last + 1:
+            f.note_dark((last + 1) / 30, k / 30 - 1e-3)
+        out.append(f.update(k / 30, reads[k])[1])
+        last = k
     return out, f
 
 
@@ -264,17 +262,11 @@ def test_a_whole_lit_phase_lost_in_a_gap_does_not_halve_the_lit_share():
     And a flashing lamp shows one colour in every lit phase: seen on synthetic seed 22, a red head
     read yellow and red for 12 frames, lost for 1.8 s, then turning green, is not a flashing yellow
     (its two lit runs, either side of a gap, show two colours)."""
-    flashing = lambda k: RED if k % 30 < 10 else OFF          # lit 10 frames, dark 20 (1 Hz at 30 fps)
-    out, f = _lit_share_run(flashing, (45, 85), 150)          # lost from mid-dark of cycle 1 to mid-dark of 2
+    # lit 10 frames, dark 20 (1 Hz at 30 fps); lost from mid-dark of cycle 1 to mid-dark of cycle 2
+    out, f = _feed_with_gaps({k: RED if k % 30 < 10 else OFF for k in range(150) if not 45 <= k < 85})
     assert all(out[-20:]) and f.state is LightState.RED
     # seed 22's history: seen red, lost; read yellow and red for 12 frames, lost 1.8 s; green
-    f = LightStateFilter()
     reads = {k: RED for k in range(4)} | {k: YELLOW if k < 75 or k in (76, 77) else RED for k in range(69, 81)}
     reads |= {k: GREEN for k in range(135, 150)}
-    out, last = [], None
-    for k in sorted(reads):
-        if last is not None and k > last + 1:
-            f.note_dark((last + 1) / 30, k / 30 - 1e-3)
-        out.append(f.update(k / 30, reads[k])[1])
-        last = k
+    out, _ = _feed_with_gaps(reads)
     assert not any(out)

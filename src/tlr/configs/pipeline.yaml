@@ -82,7 +82,7 @@ state:
   min_confidence: 0.35      # the state's smoothed probability below this: UNKNOWN ...
   green_min_confidence: 0.6 # ... and below this for GREEN (a wrong GREEN is the worst error)
   green_confirm_frames: 3   # a light newly reported GREEN only after 3 observed frames in a row read green
-  flash_min_lit_share: 0.25 # flashing: lit readings last at least this share of the time the head is seen
+  flash_min_lit_share: 0.25 # flashing: lit phases last at least this share of the lit and dark time
   flash_min_phase_s: 0.1    # shorter lit or dark runs are misread frames, merged away before counting phases
   flash_unseen_dark: phase  # a gap the light was not seen in is dark only if as long as a dark phase can be (0.2 s)
 detect_every: 3            # every-frame mode: detect every 3rd frame ...

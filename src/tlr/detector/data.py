@@ -282,10 +282,10 @@ def _housing_alpha(patch: np.ndarray) -> np.ndarray:
 
 
 def _housing_box(alpha: np.ndarray) -> tuple[int, int, int, int]:
-    """The housing's box in a light crop's opacity: the rows and columns whose opaque share is at
-    least half the largest row's or column's. A pole or mast arm that reaches the crop's edge stays
-    opaque (it is part of the picture) but is thin across, so it does not stretch the box the way the
-    extent of every opaque pixel would."""
+    """The housing's box in a light crop's opacity: the columns whose opaque share is at least half
+    the largest column's, then, across those columns only, the rows at least 30 % opaque. A pole or
+    mast arm that reaches the crop's edge stays opaque (it is part of the picture) but is thin
+    across, so it does not stretch the box the way the extent of every opaque pixel would."""
     solid = alpha > 0.5
     cols = solid.mean(0)
     xs = np.nonzero(cols >= 0.5 * cols.max())[0]

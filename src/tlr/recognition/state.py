@@ -156,7 +156,7 @@ class LightStateFilter:
         # mostly that colour (synthetic seed 22: a red head read yellow and red, lost for 1.8 s and
         # seen again turning green, is two lit runs of two colours either side of a gap, not a
         # flashing yellow)
-        if sum(int(np.argmax(seg[4])) == lit and seg[4][lit] > 0 for seg in lit_segments) < c.flash_min_cycles:
+        if sum(int(np.argmax(seg[4])) == lit for seg in lit_segments) < c.flash_min_cycles:   # each has a lit reading
             return None
         # only yellow and red are flashing signals; a green that blinks is not reported as such
         # (and never as a flashing GREEN: a stale permissive colour is the worst error)
