@@ -226,7 +226,7 @@ def train(exp: DetectorExperiment, *, resume: bool = False, max_steps: int | Non
                 bar.update(1)
                 bar.set_postfix(loss=f"{loss.item():.3f}", lr=f"{lr_at(step):.1e}")
             if logf and step % 20 == 0:
-                logf.write(json.dumps({"step": step, "loss": float(loss), **parts, "lr": lr_at(step),
+                logf.write(json.dumps({"step": step, "loss": loss.item(), **parts, "lr": lr_at(step),
                                        "elapsed_s": round(time.time() - t_start, 1)}) + "\n")
                 logf.flush()
         # -- 5. end of epoch: validate the EMA weights, checkpoint
