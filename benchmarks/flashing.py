@@ -7,7 +7,9 @@ at least 2.5 s, reported flashing, with their states), and with a detector that 
 dark phases (the ground truth's lit boxes only: a real detector often misses a dark head), with
 the lost-target memory, the dark hold and the camera's motion on and off.
 
-    python benchmarks/flashing.py
+    python benchmarks/flashing.py [--model ONNX --verifier auto|none|ONNX --name SUFFIX]
+
+Writes benchmarks/results/flashing.{md,json} (flashing_SUFFIX with --name).
 """
 
 from __future__ import annotations
@@ -32,8 +34,17 @@ CACHE = ROOT / "benchmarks" / ".cache"
 
 
 def main():
+    import argparse
+    import dataclasses
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--model", default=None, help="detector ONNX (default: the shipped one)")
+    ap.add_argument("--verifier", default="auto", help="auto (the shipped verifier with the shipped detector) | none | ONNX")
+    ap.add_argument("--name", default="", help="results file suffix")
+    args = ap.parse_args()
     cfg = PipelineConfig()
-    det = make_detector(cfg)
+    det = make_detector(dataclasses.replace(cfg, detector=dataclasses.replace(
+        cfg.detector, model=args.model, verifier=args.verifier)))
     rows, real = [], []
     for seed in (31, 32, 33):
         for motion, resume in ((True, 1), (False, 1), (True, 2)):
@@ -51,7 +62,7 @@ def main():
     blind = [per_light(seed, lost, hold, motion, resume_hits=resume)[0] for seed in (31, 32, 33)
              for lost, hold, motion, resume in ((True, True, True, 1), (True, True, True, 2), (True, True, False, 1),
                                                 (True, False, True, 1), (False, False, True, 1))]
-    lines = ["# Flashing lights with the real detector", "", f"Machine: {describe()}", "Command: `python benchmarks/flashing.py`",
+    lines = ["# Flashing lights with the real detector", "", f"Machine: {describe()}", "Command: `python benchmarks/flashing.py " + " ".join(sys.argv[1:]) + "`",
              "", "Synthetic 1280x720 drives, every intersection flashing (0.6-1.6 s period); light-frames of lights "
              "tracked for >= 75 frames (2.5 s).", "", "| seed | light-frames | reported flashing | states when flashing | states otherwise |",
              "|---|---|---|---|---|"]
@@ -59,7 +70,7 @@ def main():
         lines.append(f"| {r['seed']} | {r['light_frames']} | {100 * r['flashing_share']:.0f} % | {r['states_when_flashing']} | {r['states_when_not']} |")
     lines += ["", "## The real detector, per flashing light", "",
               "The same per-light measures as below (ids on it, flashing after its first 2 s, reported in its dark "
-              "phases, GREEN), with the shipped detector, the camera's motion on and off, a lost target resumed at "
+              f"phases, GREEN), with {'the shipped detector' if args.model is None else args.model}, the camera's motion on and off, a lost target resumed at "
               "once and after two detections.", "",
               "| seed | resume | camera motion | flashing lights | ids per light (mean, max) | reported flashing after 2 s "
               "| reported in lit phases after 2 s | reported in dark phases after 2 s | GREEN frames |",
@@ -98,8 +109,9 @@ def main():
             lines.append(f"| {which} | {onoff(key[0])} | {key[1]} | {onoff(key[2])} | {onoff(key[3])} | {len(ids)} | "
                          f"{sum(ids) / max(1, len(ids)):.2f} | {100 * share:.0f} % | {100 * lit:.0f} % | "
                          f"{sum(r['green_frames'] for r in rs)} |")
-    (ROOT / "benchmarks" / "results" / "flashing.md").write_text("\n".join(lines) + "\n")
-    (ROOT / "benchmarks" / "results" / "flashing.json").write_text(json.dumps({"real_detector": rows, "real_per_light": real,
+    suffix = f"_{args.name}" if args.name else ""
+    (ROOT / "benchmarks" / "results" / f"flashing{suffix}.md").write_text("\n".join(lines) + "\n")
+    (ROOT / "benchmarks" / "results" / f"flashing{suffix}.json").write_text(json.dumps({"real_detector": rows, "real_per_light": real,
                                                                               "blind_in_dark": blind}, indent=1))
 
 

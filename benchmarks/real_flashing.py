@@ -16,7 +16,7 @@ reported on it, the share of its frames after its first 2 s reported flashing (f
 its state in the dark phases, GREEN (never right here), and whether it comes back with its old id
 after the cover (covered clip). A contact sheet of annotated frames is written beside it.
 
-    python benchmarks/real_flashing.py
+    python benchmarks/real_flashing.py [--model ONNX --verifier auto|none|ONNX --name SUFFIX]
 
 Writes benchmarks/results/real_flashing.{md,json} and real_flashing.jpg.
 """
@@ -100,9 +100,10 @@ def make_clip(kind: str, boxes: dict[int, np.ndarray]) -> tuple[Path, dict[int, 
     return path, truth
 
 
-def run_tlr(clip: Path) -> list[dict]:
+def run_tlr(clip: Path, model: str | None = None, verifier: str = "auto") -> list[dict]:
     out = CACHE / f"{clip.stem}_out"
-    subprocess.run([sys.executable, "-m", "tlr.cli", "run", str(clip), "--out", str(out)], check=True,
+    extra = (["--model", model] if model else []) + (["--set", f"detector.verifier={verifier}"] if verifier != "auto" else [])
+    subprocess.run([sys.executable, "-m", "tlr.cli", "run", str(clip), "--out", str(out), *extra], check=True,
                    stdout=subprocess.DEVNULL)
     with open(out / "lights.jsonl", encoding="utf-8") as f:
         return [json.loads(line) for line in f]
@@ -173,22 +174,31 @@ def contact_sheet(clip: Path, records: list[dict], picks: list[int], out: Path) 
 
 
 def main() -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--model", default=None, help="detector ONNX (default: the shipped one)")
+    ap.add_argument("--verifier", default="auto", help="auto (the shipped verifier with the shipped detector) | none | ONNX")
+    ap.add_argument("--name", default="", help="results file suffix")
+    args = ap.parse_args()
     if not (DATA / "labels.csv").exists():
         sys.exit(f"no {DATA}: this benchmark needs the shared udacity_site sequence")
     boxes = head_boxes()
     rows, sheets = [], []
     for kind in ("flashing", "covered"):
         clip, truth = make_clip(kind, boxes)
-        records = run_tlr(clip)
+        records = run_tlr(clip, args.model, args.verifier)
         rows.append(score(kind, records, truth, boxes))
         print(rows[-1], flush=True)
         sheets.append((clip, records))
     res = ROOT / "benchmarks" / "results"
+    suffix = f"_{args.name}" if args.name else ""
     fl, cov = rows
     lines = ["# A real light made to flash, and covered for a second (`tlr run` on real footage)", "",
-             f"Machine: {describe()}", "Command: `python benchmarks/real_flashing.py`", "",
+             f"Machine: {describe()}", "Command: `python benchmarks/real_flashing.py " + " ".join(sys.argv[1:]) + "`", "",
              f"udacity_site frames left{FIRST:04d}-left{LAST:04d} (one real red head, 17-33 px tall, the car driving "
-             f"towards it), as mp4 clips at {FPS:.0f} frames/s through `tlr run` (every-frame mode, shipped models). "
+             f"towards it), as mp4 clips at {FPS:.0f} frames/s through `tlr run` (every-frame mode, "
+             f"{'shipped models' if args.model is None else args.model + ', verifier ' + args.verifier}). "
              "Flashing: the red lamp painted dark in every other half second after the first second. Covered: a grey "
              "board over the head for 1 s (frames 35-44).", "",
              "| clip | frames | frames the head is reported | ids on the head | flashing after its first 2 s "
@@ -199,10 +209,10 @@ def main() -> None:
              f"| covered | {cov['frames']} | {cov['frames_reported']} | {cov['ids']} | - | - | {cov['green_frames']} |", "",
              f"Covered clip: id before the cover {cov['id_before_cover']}, ids after it {cov['ids_after_cover']}, "
              f"reported on {cov['reported_while_covered']} of the 10 covered frames.", "",
-             "![annotated frames](real_flashing.jpg)"]
-    (res / "real_flashing.md").write_text("\n".join(lines) + "\n")
-    (res / "real_flashing.json").write_text(json.dumps(rows, indent=1))
-    contact_sheet(sheets[0][0], sheets[0][1], [8, 12, 16, 22, 27, 32, 37, 42], res / "real_flashing.jpg")
+             f"![annotated frames](real_flashing{suffix}.jpg)"]
+    (res / f"real_flashing{suffix}.md").write_text("\n".join(lines) + "\n")
+    (res / f"real_flashing{suffix}.json").write_text(json.dumps(rows, indent=1))
+    contact_sheet(sheets[0][0], sheets[0][1], [8, 12, 16, 22, 27, 32, 37, 42], res / f"real_flashing{suffix}.jpg")
     print("\n".join(lines))
 
 
