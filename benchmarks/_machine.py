@@ -1,6 +1,8 @@
 """A description of the machine a benchmark ran on, for its results file; the synthetic drives
-the pipeline benchmarks share."""
+the pipeline benchmarks share; the options that run a pipeline benchmark on a candidate model."""
 
+import argparse
+import dataclasses
 import subprocess
 from pathlib import Path
 
@@ -26,3 +28,24 @@ def run_logged(cmd: list[str], log: Path, cwd: Path) -> None:
         r = subprocess.run(cmd, stdout=f, stderr=subprocess.STDOUT, cwd=cwd)
     if r.returncode:
         raise SystemExit(f"failed ({r.returncode}): {' '.join(cmd)}; see {log}")
+
+
+def add_candidate_args(ap: argparse.ArgumentParser) -> None:
+    """``--model``, ``--verifier`` and ``--name``: a pipeline benchmark on a candidate detector (and
+    verifier) instead of the shipped ones, written to its own results files."""
+    ap.add_argument("--model", default=None, help="detector ONNX (default: the shipped one)")
+    ap.add_argument("--verifier", default="auto", help="auto (the shipped verifier with the shipped detector) | none | ONNX")
+    ap.add_argument("--name", default="", help="results file suffix")
+
+
+def candidate_detector(cfg, args: argparse.Namespace):
+    """The detector of ``cfg`` with ``add_candidate_args``' model and verifier."""
+    from tlr.pipeline.run import make_detector
+
+    return make_detector(dataclasses.replace(cfg, detector=dataclasses.replace(
+        cfg.detector, model=args.model, verifier=args.verifier)))
+
+
+def results_suffix(args: argparse.Namespace) -> str:
+    """``_NAME`` for ``--name NAME``, else nothing: the results files' suffix."""
+    return f"_{args.name}" if args.name else ""

@@ -20,11 +20,10 @@ from collections import Counter
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _machine import describe  # noqa: E402
+from _machine import add_candidate_args, candidate_detector, describe, results_suffix  # noqa: E402
 
 from tlr.io.sources import FolderSource  # noqa: E402
 from tlr.pipeline.config import PipelineConfig  # noqa: E402
-from tlr.pipeline.run import make_detector  # noqa: E402
 from tlr.pipeline.runner import Pipeline  # noqa: E402
 from tlr.synth.generator import SynthConfig, write_synth  # noqa: E402
 from tlr.types import LightState  # noqa: E402
@@ -35,16 +34,11 @@ CACHE = ROOT / "benchmarks" / ".cache"
 
 def main():
     import argparse
-    import dataclasses
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--model", default=None, help="detector ONNX (default: the shipped one)")
-    ap.add_argument("--verifier", default="auto", help="auto (the shipped verifier with the shipped detector) | none | ONNX")
-    ap.add_argument("--name", default="", help="results file suffix")
+    add_candidate_args(ap)
     args = ap.parse_args()
-    cfg = PipelineConfig()
-    det = make_detector(dataclasses.replace(cfg, detector=dataclasses.replace(
-        cfg.detector, model=args.model, verifier=args.verifier)))
+    det = candidate_detector(PipelineConfig(), args)
     rows, real = [], []
     for seed in (31, 32, 33):
         for motion, resume in ((True, 1), (False, 1), (True, 2)):
@@ -109,7 +103,7 @@ def main():
             lines.append(f"| {which} | {onoff(key[0])} | {key[1]} | {onoff(key[2])} | {onoff(key[3])} | {len(ids)} | "
                          f"{sum(ids) / max(1, len(ids)):.2f} | {100 * share:.0f} % | {100 * lit:.0f} % | "
                          f"{sum(r['green_frames'] for r in rs)} |")
-    suffix = f"_{args.name}" if args.name else ""
+    suffix = results_suffix(args)
     (ROOT / "benchmarks" / "results" / f"flashing{suffix}.md").write_text("\n".join(lines) + "\n")
     (ROOT / "benchmarks" / "results" / f"flashing{suffix}.json").write_text(json.dumps({"real_detector": rows, "real_per_light": real,
                                                                               "blind_in_dark": blind}, indent=1))

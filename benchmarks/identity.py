@@ -17,12 +17,11 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _machine import describe, pipeline_drive  # noqa: E402
+from _machine import add_candidate_args, candidate_detector, describe, pipeline_drive, results_suffix  # noqa: E402
 
 from tlr.datasets import read_dataset  # noqa: E402
 from tlr.eval.pipeline import evaluate_pipeline  # noqa: E402
 from tlr.pipeline.config import PipelineConfig  # noqa: E402
-from tlr.pipeline.run import make_detector  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "data"
@@ -46,9 +45,7 @@ def settings(base: PipelineConfig) -> dict[str, PipelineConfig]:
 def main() -> None:
     import argparse
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--model", default=None, help="detector ONNX (default: the shipped one)")
-    ap.add_argument("--name", default="", help="results file suffix")
-    ap.add_argument("--verifier", default="auto", help="auto (the shipped verifier with the shipped detector) | none | ONNX")
+    add_candidate_args(ap)
     ap.add_argument("--default-only", action="store_true", help="only the default setting (a detector comparison)")
     args = ap.parse_args()
     seqs = []
@@ -58,8 +55,7 @@ def main() -> None:
         folder = pipeline_drive(seed, 300)
         seqs.append((f"synthetic seed {seed}", read_dataset(folder / "labels.csv"), folder / "frames"))
     base = PipelineConfig()
-    det = make_detector(dataclasses.replace(base, detector=dataclasses.replace(
-        base.detector, model=args.model, verifier=args.verifier)))
+    det = candidate_detector(base, args)
     rows = []
     for name, samples, frames in seqs:
         for setting, cfg in settings(base).items():
@@ -83,7 +79,7 @@ def main() -> None:
                      f"{f(r.get('id_switches'))} | {f(r.get('fragmentations'))} | {f(r.get('lights'))} | "
                      f"{r['precision']:.3f} | {r['recall']:.3f} | {f(r['state_accuracy'])} |")
     out = ROOT / "benchmarks" / "results"
-    suffix = f"_{args.name}" if args.name else ""
+    suffix = results_suffix(args)
     (out / f"identity{suffix}.md").write_text("\n".join(lines) + "\n")
     (out / f"identity{suffix}.json").write_text(json.dumps(rows, indent=1))
     print("\n".join(lines))

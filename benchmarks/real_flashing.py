@@ -33,7 +33,7 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _machine import describe  # noqa: E402
+from _machine import add_candidate_args, describe, results_suffix  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data" / "udacity_site"
@@ -177,9 +177,7 @@ def main() -> None:
     import argparse
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--model", default=None, help="detector ONNX (default: the shipped one)")
-    ap.add_argument("--verifier", default="auto", help="auto (the shipped verifier with the shipped detector) | none | ONNX")
-    ap.add_argument("--name", default="", help="results file suffix")
+    add_candidate_args(ap)
     args = ap.parse_args()
     if not (DATA / "labels.csv").exists():
         sys.exit(f"no {DATA}: this benchmark needs the shared udacity_site sequence")
@@ -192,7 +190,7 @@ def main() -> None:
         print(rows[-1], flush=True)
         sheets.append((clip, records))
     res = ROOT / "benchmarks" / "results"
-    suffix = f"_{args.name}" if args.name else ""
+    suffix = results_suffix(args)
     fl, cov = rows
     lines = ["# A real light made to flash, and covered for a second (`tlr run` on real footage)", "",
              f"Machine: {describe()}", "Command: `python benchmarks/real_flashing.py " + " ".join(sys.argv[1:]) + "`", "",

@@ -1,13 +1,8 @@
 # configs/verifier.yaml against session 22's seed-6 candidate detector (configs/detector_real_crops_seed6.yaml,
 # WiSE-FT 0.25 / 0.75, pyramid: runs/rc6wise75.onnx; docs/detector.md):
 #   tlr train-verifier --config configs/verifier_real_crops6.yaml --export runs/verifier_rc6.onnx
-# The shipped light verifier (src/tlr/models/verifier.onnx): the state classifier's network with two
-# classes (background, light) on 32x32 crops of each detection, trained on the labelled lights of the
-# training sets against the shipped detector's own false positives on them (score >= 0.15).
-#   tlr train-verifier --config configs/verifier.yaml --export src/tlr/models/verifier.onnx
-# (0.10.0's file: v5's checkpoint, trained so, re-exported with this file's run-time settings:
-#   tlr train-verifier --config configs/verifier.yaml --checkpoint runs/verifier_v5/verifier.pt --export src/tlr/models/verifier.onnx)
-# Measured results: src/tlr/models/verifier.md (written by that command), docs/detector.md.
+# Everything else is configs/verifier.yaml's (the shipped verifier's recipe); only negatives.detector
+# and train.out differ. Measured results: runs/verifier_rc6.md (written by that command), docs/detector.md.
 width: 16
 operating_point: 0.6     # on the fused score (fusion, below); chosen on the never-seen sweep
 blur_min_px: 32          # at run time the crops of boxes this long or longer are low-passed ...
