@@ -46,3 +46,17 @@ def test_conversions_roundtrip_and_clip():
     assert np.allclose(boxes.cxcywh_to_xyxy(boxes.xyxy_to_cxcywh(b)), b)
     assert np.allclose(boxes.xywh_to_xyxy(boxes.xyxy_to_xywh(b)), b)
     assert boxes.clip(np.array([[-5, -1, 700, 50]]), 640, 40).tolist() == [[0, 0, 640, 40]]
+
+
+def test_suppress_inside_drops_a_box_inside_another_but_not_a_neighbour():
+    # a lit lamp's box inside its housing's (IoU 0.3, under any NMS threshold) is one light; two
+    # heads side by side, or one above a taller one, are two
+    housing = [100, 100, 130, 190]
+    lamp = [103, 103, 127, 130]
+    beside = [134, 100, 164, 190]
+    below = [100, 192, 130, 282]
+    b = np.array([housing, lamp, beside, below], np.float32)
+    assert boxes.iou_matrix(b[:1], b[1:2])[0, 0] < 0.45
+    keep = boxes.suppress_inside(b, np.array([0.7, 0.9, 0.8, 0.6]), 0.5)
+    assert keep.tolist() == [1, 2, 3]             # the higher-scored of the pair stays, highest first
+    assert boxes.suppress_inside(b, np.array([0.7, 0.9, 0.8, 0.6]), 1.5).tolist() == [1, 2, 0, 3]

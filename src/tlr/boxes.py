@@ -65,6 +65,22 @@ def ioa_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return (inter / np.maximum(area(a)[:, None], 1e-12)).astype(np.float32)
 
 
+def suppress_inside(boxes: np.ndarray, scores: np.ndarray, share: float) -> np.ndarray:
+    """Greedy suppression by the overlap of the smaller box: indices kept, highest score first; a
+    box is dropped when a higher-scored kept one shares at least ``share`` of the smaller of the
+    two (intersection over the smaller area). The IoU of a lamp's box inside its housing's, or of
+    two boxes on a head of a few pixels, stays under an NMS threshold; this catches them."""
+    boxes = np.asarray(boxes, np.float32).reshape(-1, 4)
+    order = np.argsort(-np.asarray(scores, np.float32).reshape(-1), kind="stable")
+    inside = ioa_matrix(boxes[order], boxes[order])
+    overlap = np.maximum(inside, inside.T)
+    kept: list[int] = []
+    for i in range(len(order)):
+        if not kept or overlap[i, kept].max() < share:
+            kept.append(i)
+    return order[np.asarray(kept, np.int64)]
+
+
 def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float) -> np.ndarray:
     """Greedy non-maximum suppression (OpenCV's ``dnn.NMSBoxes``). Returns kept indices, highest
     score first."""

@@ -493,7 +493,8 @@ def cmd_mine(args) -> int:
         samples += filter_split(read_dataset(path), args.split)
     if not samples:
         raise TlrError("no images in " + ", ".join(args.labels) + (f" with split {args.split!r}" if args.split else ""))
-    det = DetectorRuntime(args.model, backend=args.backend, threads=args.threads, verifier=args.verifier)
+    # every box, as the shipped detectors' hard negatives were mined (one_box came later)
+    det = DetectorRuntime(args.model, backend=args.backend, threads=args.threads, verifier=args.verifier, one_box=1.5)
     result = mine(lambda f: det(f, score_threshold=args.score), samples, min_score=args.score,
                   progress=_Progress("mining"))
     result.update({"model": str(det.path), "labels": list(args.labels), "split": args.split})

@@ -148,3 +148,19 @@ def test_an_exported_model_takes_a_new_operating_point_and_pyramid_with_the_same
     r = subprocess.run([sys.executable, "-m", "tlr.cli", "export", str(tmp_path / "junk.onnx"), "--out",
                         str(tmp_path / "x.onnx"), "--pyramid", "0.4"], capture_output=True, text=True)
     assert r.returncode == 2 and "not a loadable ONNX" in r.stderr and not (tmp_path / "x.onnx").exists()
+
+
+def test_one_box_a_light_from_the_runtime(monkeypatch):
+    """Two boxes the NMS let through on one head (a lamp's inside its housing's): the runtime
+    returns the higher-scored only; with ``one_box`` above 1 both."""
+    from tlr.types import Detections
+
+    two = Detections(np.array([[100, 100, 130, 190], [103, 103, 127, 130], [300, 100, 330, 190]], np.float32),
+                     score=np.array([0.7, 0.9, 0.8], np.float32))
+    for kw, n in (({}, 2), ({"one_box": 1.5}, 3)):   # the default, and off
+        det = DetectorRuntime(threads=1, **kw)
+        monkeypatch.setattr(det, "_detect", lambda frame, thr: two[np.arange(3)])
+        out = det(np.zeros((240, 320, 3), np.uint8))
+        assert len(out) == n and np.isclose(out.score, 0.9).any()
+    with pytest.raises(TlrError, match="one_box"):
+        DetectorRuntime(threads=1, one_box=0)

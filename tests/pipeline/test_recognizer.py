@@ -524,6 +524,33 @@ def test_a_head_whose_lamps_go_dark_stays_a_target_reported_off():
     assert any(len(o) == 0 for o in outs[30:78])
 
 
+def test_a_relit_held_head_stays_put_when_its_dark_look_fits_elsewhere(monkeypatch):
+    """Held dark, the head lights again before a detection finds it. Its dark look then matches
+    worse where it is, and on flashing seed 31 it matched best on a dark head beside it: the hold
+    slid there, and the head's own detections, too far from the hold to correct it, started a new
+    id. Here the look is made to match best 0.6 heights to the right of the head on the relit
+    frames (a dark neighbour there): the hold must stay on the head (``dark_hold.relit_shift``) and
+    the light keep one id."""
+    import tlr.pipeline.recognizer as recognizer
+
+    match = recognizer._match_look
+
+    def beside(frame, box, look, min_correlation):
+        if frame[105, 155, 2] > 200:   # the lamp is lit: the look fits best on the neighbour
+            h = float(box[3] - box[1])
+            return np.array([149 + 0.6 * h, box[1], 149 + 0.6 * h + box[2] - box[0], box[3]], np.float32)
+        return match(frame, box, look, min_correlation)
+
+    monkeypatch.setattr(recognizer, "_match_look", beside)
+    frames = [frame_with_light(150)] * 30 + [dark_head(150)] * 30 + [frame_with_light(150)] * 30
+    dets_at = lambda i: EMPTY if 30 <= i < 69 else det(150)   # noqa: E731  (found again 9 frames after relit)
+    rec = Recognizer(PipelineConfig(seed=0, roi=RoiConfig(enabled=False)))
+    outs = _run(rec, frames, dets_at)
+    assert all(len(o) == 1 for o in outs[5:])
+    assert max(abs(float(o.xyxy[0][0]) - 149) for o in outs[60:69]) <= 2, [o.xyxy[0][0] for o in outs[58:72]]
+    assert len({int(t) for o in outs[5:] for t in o.track_id}) == 1
+
+
 def test_a_dark_hold_is_bounded_and_needs_the_head():
     """Dark for 4 s: held at most dark_hold.max_s (2 s) after the buffer would have ended it, then
     gone; and a lit head replaced by a plain surface is not held at all."""

@@ -43,6 +43,24 @@ def test_targets_are_corrected_and_leave_after_misses():
     assert b.step(np.zeros((0, 4)), np.zeros(0), tracks).gone == [7]
 
 
+def test_a_second_box_on_a_light_is_no_new_light_and_the_better_scored_box_stands_for_it():
+    # two boxes on one small head that the NMS let through (IoU 0.43, 0.6 of either inside the
+    # other), in two detection rounds in a row: the higher-scored one corrects the target (here
+    # the one farther from it), the other must not become a new light; a head beside it (no
+    # overlap) still does
+    track = np.array([636, 336, 644, 351], np.float32)
+    near = np.array([636, 335, 644, 350], np.float32)
+    better = np.array([634, 338, 642, 353], np.float32)
+    beside = near + np.array([10, 0, 10, 0], np.float32)
+    b = InterFrameBuffer(BufferConfig(confirm_hits=2))
+    news = []
+    for _ in range(2):
+        d = b.step(np.stack([near, better, beside]), np.array([0.7, 0.9, 0.8]), {0: track})
+        assert d.corrections == [(0, 1)]
+        news += d.new
+    assert news == [2]
+
+
 def _scene(state):
     frame = np.full((120, 120, 3), 120.0, np.float32)
     layers = render_head(HeadStyle(), state, 60)

@@ -56,7 +56,9 @@ CLASS_NAMES = ("background", "light")
 def _detector(exp: VerifierExperiment):
     from tlr.detector.runtime import DetectorRuntime
 
-    return DetectorRuntime(exp.negatives.detector, threads=exp.train.threads, verifier="none")
+    # every candidate box, as the shipped verifiers were trained (the runtime's thinning of boxes
+    # inside boxes, one_box, came later and is left out of the recipe)
+    return DetectorRuntime(exp.negatives.detector, threads=exp.train.threads, verifier="none", one_box=1.5)
 
 
 def background_boxes(boxes: np.ndarray, truth: np.ndarray, dontcare: np.ndarray, max_iou: float) -> np.ndarray:

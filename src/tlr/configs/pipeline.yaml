@@ -5,6 +5,8 @@ detector:
   threads: 1               # inference threads (the tracker keeps the other core)
   score_threshold: null    # null = the model's operating point
   pyramid: null            # further whole-frame scales for large lights, e.g. [0.375]; null = the model's
+  one_box: 1.5             # the runtime's thinning of boxes inside boxes: off here (above 1), the buffer's second_box
+                           # resolves them with the targets
 classifier:                # the state classifier on every seen light's crop, every frame (tlr.classifier)
   enabled: true
   model: null              # ONNX file; null = the shipped classifier
@@ -16,6 +18,9 @@ buffer:
   match_distance: 1.0      # box heights
   confirm_hits: 2          # the paper: a new light enters tracking when the next detection confirms it
   max_misses: 2            # detections in a row without the light before it leaves
+  min_score: 0.0           # detections below this score are ignored by the buffer
+  second_box: 0.5          # two detections sharing this much of the smaller box are one light's: the higher-scored
+                           # stands for it (above 1: off)
 mser:
   enabled: false           # measured in benchmarks/results/mser_correction.md
 roi:                       # the detector on a window around each tracked light, every frame
@@ -63,6 +68,7 @@ dark_hold:                 # a lit light the buffer would end is held (OFF) whil
   when_dark: true          # a light reported flashing is held as soon as its box reads dark, and pinned while dark ...
   when_dark_min_px: 10.0   # ... if at least this tall ...
   pinned_shift: 0.5        # ... a box farther than this many of its heights from the hold is another head
+  relit_shift: 0.25        # a relit held head stays put when its dark look is found farther than this many heights off
 camera_motion:             # lost targets and held heads are carried where the camera's turn takes them
   enabled: true
   width: 320               # the frame is followed at this width

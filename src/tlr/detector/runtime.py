@@ -10,7 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from tlr.boxes import ioa_matrix, nms
+from tlr.boxes import ioa_matrix, nms, suppress_inside
 from tlr.classifier.verifier import (
     DEFAULT_VERIFIER,
     LightVerifier,
@@ -54,12 +54,15 @@ class DetectorRuntime:
             on the shipped detector's false positives), ``"none"``, or a verifier ONNX file. With
             one, ``score`` is the fused score and ``score_threshold`` applies to it (default: the
             verifier's operating point); ``data`` keeps ``detector_score`` and ``light_prob``.
+        one_box: two returned boxes that share at least this much of the smaller one are one
+            light's, and the lower-scored is dropped (``tlr.boxes.suppress_inside``; the NMS's
+            IoU lets a lamp's box inside its housing's through on big heads); above 1: off.
     """
 
     def __init__(self, model: str | Path | None = None, *, backend: str = "auto", threads: int = 1,
                  score_threshold: float | None = None, nms_iou: float | None = None, max_detections: int | None = None,
                  pyramid: tuple[float, ...] | None = None, pyramid_min_height: float | None = None,
-                 verifier: str | Path | None = "auto"):
+                 verifier: str | Path | None = "auto", one_box: float = 0.5):
         path = Path(model) if model else DEFAULT_MODEL
         if not path.is_file():
             raise TlrError(f"model file not found: {path}")
@@ -67,6 +70,9 @@ class DetectorRuntime:
             raise TlrError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
         if threads < 1:
             raise TlrError(f"threads must be >= 1, got {threads}")
+        if not one_box > 0:
+            raise TlrError(f"one_box must be > 0, got {one_box}")
+        self.one_box = float(one_box)
         meta, ort_sess = read_tlr_onnx(path, FORMAT, "a tlr detector", "tlr export")
         self.path, self.meta = path, meta
         dims = ort_sess.get_inputs()[0].shape
@@ -167,7 +173,12 @@ class DetectorRuntime:
         return self._run(x), lb
 
     def __call__(self, frame: np.ndarray, score_threshold: float | None = None) -> Detections:
-        thr = self.score_threshold if score_threshold is None else score_threshold
+        dets = self._detect(frame, self.score_threshold if score_threshold is None else score_threshold)
+        if self.one_box <= 1 and len(dets) > 1:
+            dets = dets[np.sort(suppress_inside(dets.xyxy, dets.score, self.one_box))]
+        return dets
+
+    def _detect(self, frame: np.ndarray, thr: float) -> Detections:
         if self.verifier is None:
             return self.detect_only(frame, thr)
         fusion, zoom = self.verifier.fusion, self.verifier.zoom

@@ -30,9 +30,14 @@ class DetectorRunConfig:
     verifier: str = "auto"            # a second look at each detection (tlr.classifier.verifier): auto (the shipped
                                       # verifier with the shipped detector) | none | an ONNX file; with one,
                                       # score_threshold applies to the fused score
+    one_box: float = 1.5              # the runtime's thinning of boxes inside boxes (DetectorRuntime's one_box, 0.5
+                                      # for single images); off here (above 1): the buffer resolves a second box
+                                      # with the targets (buffer.second_box). Measured at 0.5 on the synthetic drives
+                                      # against off: state accuracy seeds 22 / 23 0.989 -> 0.985, seed 24 P / R
+                                      # 0.927 / 0.584 -> 0.920 / 0.577 (docs/pipeline.md)
 
     def validate(self) -> None:
-        require(self, backend=BACKENDS, threads=">=1", score_threshold="0..1")
+        require(self, backend=BACKENDS, threads=">=1", score_threshold="0..1", one_box=">0")
         if self.pyramid is not None and any(not 0.1 <= p < 1 for p in self.pyramid):
             raise TlrError(f"pyramid: scales must be in [0.1, 1); found {list(self.pyramid)}")
 
@@ -185,10 +190,15 @@ class DarkHoldConfig:
                                       # lit); roi.dark_inside uses the same limit
     pinned_shift: float = 0.5         # ... the distance, in its heights, beyond which a box is another head (a lit
                                       # neighbour), not this one relit
+    relit_shift: float = 0.25         # a held head whose lamp lit again stays where it is held when its dark look is
+                                      # found farther than this many heights off (the dark look fits a dark neighbour
+                                      # better than the relit head: flashing seed 31, frames 168-171, a hold slid onto
+                                      # the dark head beside it and its own detections then started a new id)
 
     def validate(self) -> None:
         require(self, max_s=">=0", min_age_s=">=0", min_hits=">=1", min_darkening="0..255", min_contrast=">=0", min_correlation="-1..1", min_similarity="0..1",
-                texture_min_px=">=0", when_dark_min_px=">=0", pinned_shift=">0")
+                texture_min_px=">=0", when_dark_min_px=">=0", pinned_shift=">0",
+                relit_shift=">=0")
 
 
 @dataclass(frozen=True)

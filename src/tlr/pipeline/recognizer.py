@@ -564,9 +564,13 @@ class Recognizer:
         for tid in held:
             hold = self.targets[tid].held
             box = None if self._t - hold.t > dc.max_s else _match_look(frame, hold.box, hold.look, dc.min_correlation)
-            if box is None and self._t - hold.t <= dc.max_s and _usable(self._clip(hold.box, frame)):
+            far = box is not None and float(centre_distance(box[None], hold.box[None])[0, 0]) > dc.relit_shift * max(
+                float(hold.box[3] - hold.box[1]), 1.0)
+            if (box is None or far) and self._t - hold.t <= dc.max_s and _usable(self._clip(hold.box, frame)):
                 if _peak(frame, hold.box) - hold.dark >= dc.min_darkening:
-                    box = hold.box   # its lamp lit again (the dark look no longer matches): stays for the detector
+                    # its lamp lit again (the dark look no longer matches, or matches only farther off, on a
+                    # dark neighbour): it stays for the detector
+                    box = hold.box
             if box is None and hold.early and self._t - hold.t <= dc.max_s:
                 self.targets[tid].held = None   # not the dark head it looked like: the tracker follows it again
             elif box is None:

@@ -23,7 +23,7 @@ def make_detector(cfg: PipelineConfig):
 
     d = cfg.detector
     return DetectorRuntime(d.model, backend=d.backend, threads=d.threads, score_threshold=d.score_threshold,
-                           pyramid=d.pyramid, verifier=d.verifier)
+                           pyramid=d.pyramid, verifier=d.verifier, one_box=d.one_box)
 
 
 def run_pipeline(input_spec: str, out: str | Path, config: PipelineConfig = PipelineConfig(), *, live: bool = False,

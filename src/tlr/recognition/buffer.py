@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tlr.config import require
-from tlr.boxes import centre_distance
+from tlr.boxes import centre_distance, ioa_matrix
 
 
 @dataclass(frozen=True)
@@ -25,9 +25,13 @@ class BufferConfig:
     max_misses: int = 2             # detections in a row without the target before it leaves
                                     # (2 measured better than 3 on udacity_site and synthetic drives)
     min_score: float = 0.0          # detections below this score are ignored by the buffer
+    second_box: float = 0.5         # a detection that shares this much of the smaller of the two boxes with one that
+                                    # corrects a target is the same light's (two boxes the NMS let through on a
+                                    # small head, a lit lamp's box in its housing's): the higher-scored of them
+                                    # corrects it, and none starts a new light; above 1: off
 
     def validate(self) -> None:
-        require(self, match_distance=">0", confirm_hits=">=1", max_misses=">=1", min_score="0..1")
+        require(self, match_distance=">0", confirm_hits=">=1", max_misses=">=1", min_score="0..1", second_box=">0")
 
 
 @dataclass
@@ -66,6 +70,14 @@ def _match(a: np.ndarray, b: np.ndarray, max_dist_h: float, allow: np.ndarray | 
     return pairs
 
 
+def _sharing(boxes: np.ndarray, i: int, share: float) -> list[int]:
+    """The other boxes that share at least ``share`` of the smaller of the two with box ``i`` (the
+    detector's NMS compares IoU, which two boxes on a head of a few pixels, or a lamp's box inside
+    its housing's, stay under)."""
+    inside = np.maximum(ioa_matrix(boxes, boxes[i:i + 1])[:, 0], ioa_matrix(boxes[i:i + 1], boxes)[0])
+    return [int(j) for j in np.nonzero(inside >= share)[0] if j != i]
+
+
 class InterFrameBuffer:
     """Owns the candidates and every target's miss count; the tracker owns the targets."""
 
@@ -97,7 +109,8 @@ class InterFrameBuffer:
         ``allow`` (targets in ``tracks``' order, detections) bool: pairs that may match (a held
         dark head is not corrected by its lit neighbour's box); all when None."""
         c = self.cfg
-        keep = np.nonzero(np.asarray(scores) >= c.min_score)[0]
+        scores = np.asarray(scores, np.float32).reshape(-1)
+        keep = np.nonzero(scores >= c.min_score)[0]
         dets = np.asarray(detections, np.float32).reshape(-1, 4)[keep]
         out = BufferDecision()
         ids = list(tracks)
@@ -106,7 +119,17 @@ class InterFrameBuffer:
         matched_dets = set()
         confirmed = set()
         allowed = None if allow is None else np.asarray(allow, bool).reshape(len(ids), -1)[:, keep]
-        for ti, di in _match(track_boxes, dets, c.match_distance, allowed):
+        pairs = _match(track_boxes, dets, c.match_distance, allowed)
+        claimed = {di for _, di in pairs}
+        for ti, di in pairs:
+            if c.second_box <= 1:
+                # the detections that share most of a box with it are the same light's: the
+                # higher-scored corrects the target, none of the others starts a new one
+                same = [dj for dj in _sharing(dets, di, c.second_box) if dj not in claimed
+                        and (allowed is None or allowed[ti, dj])]
+                claimed.update(same)
+                matched_dets.update(same + [di])
+                di = max([di] + same, key=lambda d: (float(scores[keep[d]]), d == di))
             out.corrections.append((ids[ti], int(keep[di])))
             matched_dets.add(di)
             confirmed.add(ids[ti])
