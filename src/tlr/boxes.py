@@ -65,15 +65,20 @@ def ioa_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return (inter / np.maximum(area(a)[:, None], 1e-12)).astype(np.float32)
 
 
+def overlap_of_smaller(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N, M): the intersection of each box of ``a`` with each of ``b`` over the smaller of the
+    two areas. The IoU of a lamp's box inside its housing's, or of two boxes on a head of a few
+    pixels, stays under an NMS threshold; this is near 1 for the first and over 0.5 for most of
+    the second."""
+    return np.maximum(ioa_matrix(a, b), ioa_matrix(b, a).T)
+
+
 def suppress_inside(boxes: np.ndarray, scores: np.ndarray, share: float) -> np.ndarray:
-    """Greedy suppression by the overlap of the smaller box: indices kept, highest score first; a
-    box is dropped when a higher-scored kept one shares at least ``share`` of the smaller of the
-    two (intersection over the smaller area). The IoU of a lamp's box inside its housing's, or of
-    two boxes on a head of a few pixels, stays under an NMS threshold; this catches them."""
+    """Greedy suppression by ``overlap_of_smaller``: indices kept, highest score first; a box is
+    dropped when a higher-scored kept one shares at least ``share`` of the smaller of the two."""
     boxes = np.asarray(boxes, np.float32).reshape(-1, 4)
     order = np.argsort(-np.asarray(scores, np.float32).reshape(-1), kind="stable")
-    inside = ioa_matrix(boxes[order], boxes[order])
-    overlap = np.maximum(inside, inside.T)
+    overlap = overlap_of_smaller(boxes[order], boxes[order])
     kept: list[int] = []
     for i in range(len(order)):
         if not kept or overlap[i, kept].max() < share:

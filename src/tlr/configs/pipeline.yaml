@@ -19,8 +19,8 @@ buffer:
   confirm_hits: 2          # the paper: a new light enters tracking when the next detection confirms it
   max_misses: 2            # detections in a row without the light before it leaves
   min_score: 0.0           # detections below this score are ignored by the buffer
-  second_box: 0.5          # two detections sharing this much of the smaller box are one light's: the higher-scored
-                           # stands for it (above 1: off)
+  second_box: 0.5          # a detection sharing this much of the smaller box with one that corrects a target is the
+                           # same light's: the higher-scored corrects it, none starts a new light (above 1: off)
 mser:
   enabled: false           # measured in benchmarks/results/mser_correction.md
 roi:                       # the detector on a window around each tracked light, every frame

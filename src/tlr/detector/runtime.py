@@ -10,7 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from tlr.boxes import ioa_matrix, nms, suppress_inside
+from tlr.boxes import nms, overlap_of_smaller, suppress_inside
 from tlr.classifier.verifier import (
     DEFAULT_VERIFIER,
     LightVerifier,
@@ -220,7 +220,7 @@ class DetectorRuntime:
         # a window refines its candidate (the housing around a lit lamp's box, a box placed better):
         # only its boxes that share at least half of the smaller of the two with the candidate count,
         # not whatever else the window shows
-        found = [d[np.nonzero(_overlap_of_smaller(d.xyxy, dets.xyxy[k]) >= 0.5)[0]] for d, k in zip(found, big)]
+        found = [d[np.nonzero(overlap_of_smaller(d.xyxy, dets.xyxy[k:k + 1])[:, 0] >= 0.5)[0]] for d, k in zip(found, big)]
         found = [d for d in found if len(d)]
         if not found:
             return None
@@ -331,12 +331,6 @@ class DetectorRuntime:
             res = request.infer({0: batch})
             return [res[o] for o in outputs]
         return self._sess.run(None, {"image": cv2.dnn.blobFromImages(list(batch), 1.0 / 255.0, swapRB=True)})
-
-
-def _overlap_of_smaller(boxes: np.ndarray, box: np.ndarray) -> np.ndarray:
-    """Intersection of each of ``boxes`` with ``box`` over the smaller of the two areas: the larger
-    of the two intersections over one box's own area."""
-    return np.maximum(ioa_matrix(boxes, box)[:, 0], ioa_matrix(box, boxes)[0])
 
 
 def _open_verifier(verifier, model_path: Path, backend: str):

@@ -5,7 +5,9 @@ target. A box near a target corrects it. A box near no target is a *candidate*: 
 tracked yet; if the next detection finds it again, it enters tracking, otherwise it is
 dropped (a single-detection false positive). A target that ``max_misses`` consecutive
 detections fail to confirm leaves tracking; a target that a window around it found since the
-previous detection (``seen``) is not counted as missed by that detection.
+previous detection (``seen``) is not counted as missed by that detection. Two detections that
+share most of the smaller box (``second_box``) where one corrects a target are one light's: the
+higher-scored corrects it and neither becomes a candidate.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tlr.config import require
-from tlr.boxes import centre_distance, ioa_matrix
+from tlr.boxes import centre_distance, overlap_of_smaller
 
 
 @dataclass(frozen=True)
@@ -71,10 +73,9 @@ def _match(a: np.ndarray, b: np.ndarray, max_dist_h: float, allow: np.ndarray | 
 
 
 def _sharing(boxes: np.ndarray, i: int, share: float) -> list[int]:
-    """The other boxes that share at least ``share`` of the smaller of the two with box ``i`` (the
-    detector's NMS compares IoU, which two boxes on a head of a few pixels, or a lamp's box inside
-    its housing's, stay under)."""
-    inside = np.maximum(ioa_matrix(boxes, boxes[i:i + 1])[:, 0], ioa_matrix(boxes[i:i + 1], boxes)[0])
+    """The other boxes that share at least ``share`` of the smaller of the two with box ``i``
+    (``tlr.boxes.overlap_of_smaller``)."""
+    inside = overlap_of_smaller(boxes, boxes[i:i + 1])[:, 0]
     return [int(j) for j in np.nonzero(inside >= share)[0] if j != i]
 
 
