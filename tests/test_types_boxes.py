@@ -57,6 +57,7 @@ def test_suppress_inside_drops_a_box_inside_another_but_not_a_neighbour():
     below = [100, 192, 130, 282]
     b = np.array([housing, lamp, beside, below], np.float32)
     assert boxes.iou_matrix(b[:1], b[1:2])[0, 0] < 0.45
-    keep = boxes.suppress_inside(b, np.array([0.7, 0.9, 0.8, 0.6]), 0.5)
-    assert keep.tolist() == [1, 2, 3]             # the higher-scored of the pair stays, highest first
-    assert boxes.suppress_inside(b, np.array([0.7, 0.9, 0.8, 0.6]), 1.5).tolist() == [1, 2, 0, 3]
+    groups = boxes.suppress_inside(b, np.array([0.7, 0.9, 0.8, 0.6]), 0.5)
+    assert groups == {1: [0], 2: [], 3: []}       # the higher-scored of the pair stays, with what it took
+    assert list(groups) == [1, 2, 3]              # highest score first
+    assert list(boxes.suppress_inside(b, np.array([0.7, 0.9, 0.8, 0.6]), 1.5)) == [1, 2, 0, 3]

@@ -73,17 +73,21 @@ def overlap_of_smaller(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.maximum(ioa_matrix(a, b), ioa_matrix(b, a).T)
 
 
-def suppress_inside(boxes: np.ndarray, scores: np.ndarray, share: float) -> np.ndarray:
-    """Greedy suppression by ``overlap_of_smaller``: indices kept, highest score first; a box is
-    dropped when a higher-scored kept one shares at least ``share`` of the smaller of the two."""
+def suppress_inside(boxes: np.ndarray, scores: np.ndarray, share: float) -> dict[int, list[int]]:
+    """Greedy suppression by ``overlap_of_smaller``: each kept index (highest score first) with the
+    indices it suppressed; a box is dropped when a higher-scored kept one shares at least
+    ``share`` of the smaller of the two (the first such, in score order, takes it)."""
     boxes = np.asarray(boxes, np.float32).reshape(-1, 4)
     order = np.argsort(-np.asarray(scores, np.float32).reshape(-1), kind="stable")
     overlap = overlap_of_smaller(boxes[order], boxes[order])
-    kept: list[int] = []
+    kept: dict[int, list[int]] = {}
     for i in range(len(order)):
-        if not kept or overlap[i, kept].max() < share:
-            kept.append(i)
-    return order[np.asarray(kept, np.int64)]
+        by = next((j for j in kept if overlap[i, j] >= share), None)
+        if by is None:
+            kept[i] = []
+        else:
+            kept[by].append(int(order[i]))
+    return {int(order[j]): dropped for j, dropped in kept.items()}
 
 
 def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float) -> np.ndarray:

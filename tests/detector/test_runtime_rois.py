@@ -151,16 +151,20 @@ def test_an_exported_model_takes_a_new_operating_point_and_pyramid_with_the_same
 
 
 def test_one_box_a_light_from_the_runtime(monkeypatch):
-    """Two boxes the NMS let through on one head (a lamp's inside its housing's): the runtime
-    returns the higher-scored only; with ``one_box`` above 1 both."""
+    """Two boxes the NMS let through on one head (a lamp's inside the whole head's): the runtime
+    returns one, with the higher score and the whole head's extent where that box reaches the
+    operating point (and the lamp's where it does not); with ``one_box`` above 1 both."""
     from tlr.types import Detections
 
-    two = Detections(np.array([[100, 100, 130, 190], [103, 103, 127, 130], [300, 100, 330, 190]], np.float32),
-                     score=np.array([0.7, 0.9, 0.8], np.float32))
-    for kw, n in (({}, 2), ({"one_box": 1.5}, 3)):   # the default, and off
-        det = DetectorRuntime(threads=1, **kw)
-        monkeypatch.setattr(det, "_detect", lambda frame, thr: two[np.arange(3)])
+    head, lamp, other = [100, 100, 130, 190], [103, 103, 127, 130], [300, 100, 330, 190]
+    for kw, head_score, n, box in (({}, 0.7, 2, head), ({}, 0.3, 2, lamp), ({"one_box": 1.5}, 0.7, 3, None)):
+        det = DetectorRuntime(threads=1, score_threshold=0.5, **kw)
+        found = Detections(np.array([head, lamp, other], np.float32),
+                           score=np.array([head_score, 0.9, 0.8], np.float32))
+        monkeypatch.setattr(det, "_detect", lambda frame, thr, found=found: found[np.arange(3)])
         out = det(np.zeros((240, 320, 3), np.uint8))
-        assert len(out) == n and np.isclose(out.score, 0.9).any()
+        assert len(out) == n
+        if box is not None:
+            assert out.xyxy[np.argmax(out.score)].tolist() == box and np.isclose(out.score.max(), 0.9)
     with pytest.raises(TlrError, match="one_box"):
         DetectorRuntime(threads=1, one_box=0)

@@ -54,9 +54,10 @@ class DetectorRuntime:
             on the shipped detector's false positives), ``"none"``, or a verifier ONNX file. With
             one, ``score`` is the fused score and ``score_threshold`` applies to it (default: the
             verifier's operating point); ``data`` keeps ``detector_score`` and ``light_prob``.
-        one_box: two returned boxes that share at least this much of the smaller one are one
-            light's, and the lower-scored is dropped (``tlr.boxes.suppress_inside``; the NMS's
-            IoU lets a lamp's box inside its housing's through on big heads); above 1: off.
+        one_box: returned boxes that share at least this much of the smaller one are one light's:
+            one box stays, with the highest score and the extent of the largest of them at the
+            operating point (``tlr.boxes.suppress_inside``; the NMS's IoU lets a box on a big
+            head's lamps inside its box on the whole head through); above 1: off.
     """
 
     def __init__(self, model: str | Path | None = None, *, backend: str = "auto", threads: int = 1,
@@ -175,8 +176,24 @@ class DetectorRuntime:
     def __call__(self, frame: np.ndarray, score_threshold: float | None = None) -> Detections:
         dets = self._detect(frame, self.score_threshold if score_threshold is None else score_threshold)
         if self.one_box <= 1 and len(dets) > 1:
-            dets = dets[np.sort(suppress_inside(dets.xyxy, dets.score, self.one_box))]
+            dets = self._one_box_a_light(dets)
         return dets
+
+    def _one_box_a_light(self, dets: Detections) -> Detections:
+        """Of boxes sharing ``one_box`` of the smaller one, the highest-scored stays (its score and
+        class), with the extent of the largest of them that reaches the operating point: on a big
+        head the higher-scored is often the box on its lamps, inside the one on the whole head.
+        Only boxes at the operating point lend their extent, so the result at a lower threshold,
+        thresholded, is the result at the operating point."""
+        groups = suppress_inside(dets.xyxy, dets.score, self.one_box)
+        keep = np.array(sorted(groups), np.int64)
+        out = dets[keep]
+        area = (dets.xyxy[:, 2] - dets.xyxy[:, 0]) * (dets.xyxy[:, 3] - dets.xyxy[:, 1])
+        for k, j in enumerate(keep):
+            lenders = [i for i in groups[int(j)] if dets.score[i] >= self.score_threshold and area[i] > area[j]]
+            if lenders:
+                out.xyxy[k] = dets.xyxy[max(lenders, key=lambda i: area[i])]
+        return out
 
     def _detect(self, frame: np.ndarray, thr: float) -> Detections:
         if self.verifier is None:

@@ -32,7 +32,7 @@ class DetectorRunConfig:
                                       # score_threshold applies to the fused score
     one_box: float = 1.5              # the runtime's thinning of boxes inside boxes (DetectorRuntime's one_box, 0.5
                                       # for single images); off here (above 1): the buffer resolves a second box
-                                      # with the targets (buffer.second_box). Measured at 0.5 on the synthetic drives
+                                      # with the targets (buffer.second_box). Measured at 0.5 (its first version) on the synthetic drives
                                       # against off: state accuracy seeds 22 / 23 0.989 -> 0.985, seed 24 P / R
                                       # 0.927 / 0.584 -> 0.920 / 0.577 (docs/pipeline.md)
 
