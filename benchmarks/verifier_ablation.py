@@ -77,7 +77,8 @@ def candidates(size: int, context: float) -> dict:
             return out
         # else written before the fusion by size (no net_scale): mined again
     CACHE.mkdir(parents=True, exist_ok=True)
-    det = DetectorRuntime(threads=2, verifier="none")
+    # every candidate, before any fusion (the runtime thins boxes inside boxes, one_box, after it)
+    det = DetectorRuntime(threads=2, verifier="none", one_box=1.5)
     out = {}
     for name, labels in SETS:
         recs = []
