@@ -10,7 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from tlr.boxes import nms, overlap_of_smaller, suppress_inside
+from tlr.boxes import area as box_area, nms, overlap_of_smaller, suppress_inside
 from tlr.classifier.verifier import (
     DEFAULT_VERIFIER,
     LightVerifier,
@@ -188,7 +188,7 @@ class DetectorRuntime:
         groups = suppress_inside(dets.xyxy, dets.score, self.one_box)
         keep = np.array(sorted(groups), np.int64)
         out = dets[keep]
-        area = (dets.xyxy[:, 2] - dets.xyxy[:, 0]) * (dets.xyxy[:, 3] - dets.xyxy[:, 1])
+        area = box_area(dets.xyxy)
         for k, j in enumerate(keep):
             lenders = [i for i in groups[int(j)] if dets.score[i] >= self.score_threshold and area[i] > area[j]]
             if lenders:

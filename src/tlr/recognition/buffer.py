@@ -117,22 +117,19 @@ class InterFrameBuffer:
         ids = list(tracks)
         track_boxes = np.asarray([tracks[t] for t in ids], np.float32).reshape(-1, 4)
         # 1. detections near a target correct it
-        matched_dets = set()
         confirmed = set()
         allowed = None if allow is None else np.asarray(allow, bool).reshape(len(ids), -1)[:, keep]
         pairs = _match(track_boxes, dets, c.match_distance, allowed)
-        claimed = {di for _, di in pairs}
+        matched_dets = {di for _, di in pairs}
         for ti, di in pairs:
             if c.second_box <= 1:
                 # the detections that share most of a box with it are the same light's: the
                 # higher-scored corrects the target, none of the others starts a new one
-                same = [dj for dj in _sharing(dets, di, c.second_box) if dj not in claimed
+                same = [dj for dj in _sharing(dets, di, c.second_box) if dj not in matched_dets
                         and (allowed is None or allowed[ti, dj])]
-                claimed.update(same)
-                matched_dets.update(same + [di])
+                matched_dets.update(same)
                 di = max([di] + same, key=lambda d: (float(scores[keep[d]]), d == di))
             out.corrections.append((ids[ti], int(keep[di])))
-            matched_dets.add(di)
             confirmed.add(ids[ti])
             self._misses[ids[ti]] = 0
         # 2. targets no detection confirmed: count a miss, leave after max_misses
