@@ -221,3 +221,34 @@ def test_pasting_real_light_crops_without_a_crop_folder_is_one_clear_error(tmp_p
     with pytest.raises(TlrError, match="paste_crops"):
         CropDataset([Sample(tmp_path / "bg.png", 300, 200)], DataConfig(paste_crop_lights=0.5),
                     ModelConfig(input_width=320, input_height=192), length=1, seed=0)
+
+
+def test_foliage_draws_sky_gaps_in_a_canopy_around_the_lights_and_adds_no_box(tmp_path):
+    from tlr.detector.data import paste_foliage
+
+    rng = np.random.default_rng(3)
+    box = np.array([[100, 100, 112, 136]], np.float32)
+    gaps = drawn_canopies = 0
+    for _ in range(30):
+        crop = np.full((256, 256, 3), 110, np.uint8)
+        crop[100:136, 100:112] = 30
+        before = crop.copy()
+        paste_foliage(crop, box, rng)
+        assert (crop[100:136, 100:112] == before[100:136, 100:112]).all()     # the light untouched
+        g = crop[..., 1].astype(int)
+        canopy = (g > crop[..., 0] + 15) & (g > crop[..., 2] + 15)           # green over blue and red
+        pale = crop.min(axis=2) > 170                                         # a sky tone
+        near = cv2.dilate(canopy.astype(np.uint8), np.ones((9, 9), np.uint8)) > 0
+        gaps += int((pale & near).any())
+        drawn_canopies += int(canopy.sum() > 50)
+    assert drawn_canopies >= 20, drawn_canopies   # a few lie mostly outside the crop
+    assert gaps >= 15, gaps          # most canopies show the sky through them
+    cv2.imwrite(str(tmp_path / "bg.png"), np.full((200, 300, 3), 150, np.uint8))
+    quiet = dict(crop_width=128, crop_height=128, flip=0.0, brightness=0.0, contrast=0.0, blur=0.0, noise=0.0)
+    model = ModelConfig(input_width=320, input_height=192)
+    ds = CropDataset([Sample(tmp_path / "bg.png", 300, 200)], DataConfig(**quiet, paste_foliage=1.0), model,
+                     length=8, seed=0)
+    plain = CropDataset([Sample(tmp_path / "bg.png", 300, 200)], DataConfig(**quiet), model, length=8, seed=0)
+    assert all(len(ds[i][1]) == 0 for i in range(8))    # background: no box
+    drawn = [float((ds[i][0] - plain[i][0]).abs().max()) for i in range(8)]
+    assert sum(v > 0.1 for v in drawn) >= 6, drawn

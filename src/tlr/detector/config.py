@@ -97,6 +97,9 @@ class DataConfig:
     paste_distractors: float = 0.0     # probability of drawing 1-3 things that are not lights into a crop (hard
                                        # negatives, no box): sign panels (some flush beside a labelled light), car
                                        # tail-light pairs, street lamps on posts, overhead wires, bare branches
+    paste_foliage: float = 0.0         # probability of drawing a tree's canopy with the sky showing through small
+                                       # gaps (hard negatives, no box): a pale spot ringed by dark green looks
+                                       # like a lit green lamp at 6-16 px
     paste_crop_lights: float = 0.0     # probability of pasting 1-2 of the real light crops in data.paste_crops (a
                                        # red/ yellow/ green/ folder: heads photographed close, 30-140 px, mostly
                                        # against the sky) into a crop, at up to twice their own size: real heads

@@ -90,6 +90,8 @@ class CropDataset(torch.utils.data.Dataset):
             boxes, cls = paste_rendered(crop, boxes, cls, rng, self.data)
         if self.data.paste_distractors and rng.random() < self.data.paste_distractors:
             paste_distractors(crop, boxes, rng)
+        if self.data.paste_foliage and rng.random() < self.data.paste_foliage:
+            paste_foliage(crop, boxes, rng)
         f, boxes = self._photometric(crop, boxes, rng)
         rgb = np.clip(f, 0, 255)[..., ::-1] * (1 / 255.0)
         image = torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1), dtype=np.float32))
@@ -453,6 +455,46 @@ def paste_distractors(crop: np.ndarray, boxes: np.ndarray, rng: np.random.Genera
                         if rng.random() < 0.4:
                             stack.append((x2, y2, ang + float(rng.choice([-1, 1]) * rng.uniform(0.4, 1.0)), t * 0.6))
     for b in taken:   # the lights stay as they were (a wire across a head, a glow over it: not what is taught here)
+        x1, y1, x2, y2 = (int(np.floor(b[0])), int(np.floor(b[1])), int(np.ceil(b[2])), int(np.ceil(b[3])))
+        x1, y1 = max(x1, 0), max(y1, 0)
+        f[y1:y2, x1:x2] = crop[y1:y2, x1:x2]
+    crop[:] = np.clip(f, 0, 255).astype(np.uint8)
+
+
+_SKY_BGR = ((235, 235, 235), (215, 215, 210), (240, 215, 185), (200, 205, 215), (150, 185, 240))  # white, grey, blue, dusk
+
+
+def paste_foliage(crop: np.ndarray, boxes: np.ndarray, rng: np.random.Generator) -> None:
+    """Draw a tree's canopy into ``crop`` (uint8 BGR, in place) with the sky showing through small
+    gaps in it, none over a box in ``boxes`` (hard negatives; no box is added). A pale spot a few
+    pixels wide ringed by dark green is what a lit green lamp in its housing looks like to a detector
+    at 6-16 px; on the synthetic drives such a gap between two tree blobs was tracked as a green light
+    for 120 frames (docs/detector.md, session 27), and real cameras see the sky through leaves on
+    every tree-lined street. The canopy: overlapping leaf-green or dark blobs; the gaps: 1-6 ellipses
+    1-8 px across in a sky tone (white, grey, blue, dusk), some with sunlit leaves' yellow-green specks."""
+    ch, cw = crop.shape[:2]
+    f = crop.astype(np.float32)
+    taken = np.asarray(boxes, np.float32).reshape(-1, 4)
+    size = float(np.exp(rng.uniform(np.log(16), np.log(max(17.0, 0.9 * min(cw, ch))))))
+    cx, cy = float(rng.uniform(0, cw)), float(rng.uniform(0, ch))
+    base = np.array([rng.uniform(25, 75), rng.uniform(60, 140), rng.uniform(30, 90)], np.float32)
+    mask = np.zeros((ch, cw), np.uint8)
+    for _ in range(int(rng.integers(4, 12))):
+        ox, oy = rng.normal(0, size * 0.35, 2)
+        c = (int(cx + ox), int(cy + oy))
+        r = max(2, int(size * rng.uniform(0.2, 0.45)))
+        cv2.circle(f, c, r, tuple(float(v) for v in base * rng.uniform(0.6, 1.25)), -1, cv2.LINE_AA)
+        cv2.circle(mask, c, r, 255, -1)
+    leaves = cv2.GaussianBlur(rng.normal(0, 1, (ch, cw)).astype(np.float32), (0, 0), float(rng.uniform(1.0, 3.0)))
+    f = np.where(mask[..., None] > 0, f * (1 + 0.6 * leaves[..., None]), f)    # leaf texture, not flat paint
+    inside = np.argwhere(cv2.erode(mask, np.ones((5, 5), np.uint8)) > 0)
+    for _ in range(int(rng.integers(1, 7)) if len(inside) else 0):
+        y, x = inside[int(rng.integers(len(inside)))]
+        a, b = float(rng.uniform(0.5, 4.0)), float(rng.uniform(0.5, 4.0))
+        tone = _SKY_BGR[int(rng.integers(len(_SKY_BGR)))] if rng.random() < 0.8 else (90, 220, 200)  # or sunlit leaves
+        cv2.ellipse(f, (int(x), int(y)), (max(1, int(round(a))), max(1, int(round(b)))), float(rng.uniform(0, 180)),
+                    0, 360, tuple(float(v) * float(rng.uniform(0.85, 1.05)) for v in tone), -1, cv2.LINE_AA)
+    for b in taken:   # the lights stay as they were
         x1, y1, x2, y2 = (int(np.floor(b[0])), int(np.floor(b[1])), int(np.ceil(b[2])), int(np.ceil(b[3])))
         x1, y1 = max(x1, 0), max(y1, 0)
         f[y1:y2, x1:x2] = crop[y1:y2, x1:x2]
