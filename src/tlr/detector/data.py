@@ -454,11 +454,16 @@ def paste_distractors(crop: np.ndarray, boxes: np.ndarray, rng: np.random.Genera
                         stack.append((x2, y2, ang + float(rng.uniform(-0.5, 0.5)), t * 0.8))
                         if rng.random() < 0.4:
                             stack.append((x2, y2, ang + float(rng.choice([-1, 1]) * rng.uniform(0.4, 1.0)), t * 0.6))
-    for b in taken:   # the lights stay as they were (a wire across a head, a glow over it: not what is taught here)
+    _keep_boxes(f, crop, taken)   # a wire across a head, a glow over it: not what is taught here
+    crop[:] = np.clip(f, 0, 255).astype(np.uint8)
+
+
+def _keep_boxes(f: np.ndarray, crop: np.ndarray, boxes) -> None:
+    """Put the pixels of ``crop`` inside each box back into the drawn-on ``f``: the lights stay as they were."""
+    for b in boxes:
         x1, y1, x2, y2 = (int(np.floor(b[0])), int(np.floor(b[1])), int(np.ceil(b[2])), int(np.ceil(b[3])))
         x1, y1 = max(x1, 0), max(y1, 0)
         f[y1:y2, x1:x2] = crop[y1:y2, x1:x2]
-    crop[:] = np.clip(f, 0, 255).astype(np.uint8)
 
 
 _SKY_BGR = ((235, 235, 235), (215, 215, 210), (240, 215, 185), (200, 205, 215), (150, 185, 240))  # white, grey, blue, dusk
@@ -494,10 +499,7 @@ def paste_foliage(crop: np.ndarray, boxes: np.ndarray, rng: np.random.Generator)
         tone = _SKY_BGR[int(rng.integers(len(_SKY_BGR)))] if rng.random() < 0.8 else (90, 220, 200)  # or sunlit leaves
         cv2.ellipse(f, (int(x), int(y)), (max(1, int(round(a))), max(1, int(round(b)))), float(rng.uniform(0, 180)),
                     0, 360, tuple(float(v) * float(rng.uniform(0.85, 1.05)) for v in tone), -1, cv2.LINE_AA)
-    for b in taken:   # the lights stay as they were
-        x1, y1, x2, y2 = (int(np.floor(b[0])), int(np.floor(b[1])), int(np.ceil(b[2])), int(np.ceil(b[3])))
-        x1, y1 = max(x1, 0), max(y1, 0)
-        f[y1:y2, x1:x2] = crop[y1:y2, x1:x2]
+    _keep_boxes(f, crop, taken)
     crop[:] = np.clip(f, 0, 255).astype(np.uint8)
 
 
