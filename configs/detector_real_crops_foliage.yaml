@@ -1,7 +1,8 @@
 # configs/detector_real_crops_seed6.yaml (the real-crops recipe at seed 6) plus one change (session 27): a tree's
 # canopy with the sky showing through small gaps drawn into 30 % of the crops (data.paste_foliage; hard
 # negatives, no box). Why: on synthetic drive 23 the mean of seeds 6 and 7 tracked a pale gap between two tree
-# blobs as a green light for 120 frames (precision 0.909 -> 0.864 with the shipped verifier), and a pale spot
+# blobs as a green light (123 frames with its own verifier, 24 with the shipped one; precision 0.909 -> 0.807
+# and 0.864), and a pale spot
 # ringed by dark green is what a lit green lamp looks like at 6-16 px on any tree-lined street. Same start,
 # steps, seed and schedule as seed 6, so the two runs differ in this one change (docs/detector.md).
 #   git show 72d78af:src/tlr/models/detector.onnx > runs/detector_v1.onnx

@@ -157,6 +157,17 @@ def test_mined_boxes_become_dont_care_when_asked(tmp_path):
     assert all(c == [0.0] for c in classes(off))
 
 
+def _drawn_on_a_bare_background(tmp_path, **option):
+    """8 training crops of a plain grey image with ``option`` on: each crop's box count, and how far it
+    differs from the same window with the option off (the largest pixel change)."""
+    cv2.imwrite(str(tmp_path / "bg.png"), np.full((200, 300, 3), 150, np.uint8))
+    quiet = dict(crop_width=128, crop_height=128, flip=0.0, brightness=0.0, contrast=0.0, blur=0.0, noise=0.0)
+    model = ModelConfig(input_width=320, input_height=192)
+    ds = CropDataset([Sample(tmp_path / "bg.png", 300, 200)], DataConfig(**quiet, **option), model, length=8, seed=0)
+    plain = CropDataset([Sample(tmp_path / "bg.png", 300, 200)], DataConfig(**quiet), model, length=8, seed=0)
+    return [len(ds[i][1]) for i in range(8)], [float((ds[i][0] - plain[i][0]).abs().max()) for i in range(8)]
+
+
 def test_distractors_are_drawn_around_the_lights_and_add_no_box(tmp_path):
     from tlr.detector.data import paste_distractors
 
@@ -171,14 +182,8 @@ def test_distractors_are_drawn_around_the_lights_and_add_no_box(tmp_path):
         assert (crop[100:136, 100:112] == before[100:136, 100:112]).all()     # the light untouched
         changed += int((crop != before).any())
     assert changed >= 25
-    cv2.imwrite(str(tmp_path / "bg.png"), np.full((200, 300, 3), 150, np.uint8))
-    quiet = dict(crop_width=128, crop_height=128, flip=0.0, brightness=0.0, contrast=0.0, blur=0.0, noise=0.0)
-    model = ModelConfig(input_width=320, input_height=192)
-    ds = CropDataset([Sample(tmp_path / "bg.png", 300, 200)], DataConfig(**quiet, paste_distractors=1.0), model,
-                     length=8, seed=0)
-    plain = CropDataset([Sample(tmp_path / "bg.png", 300, 200)], DataConfig(**quiet), model, length=8, seed=0)
-    assert all(len(ds[i][1]) == 0 for i in range(8))    # background: no box
-    drawn = [float((ds[i][0] - plain[i][0]).abs().max()) for i in range(8)]   # the same window, drawn on or not
+    boxes, drawn = _drawn_on_a_bare_background(tmp_path, paste_distractors=1.0)
+    assert all(n == 0 for n in boxes)    # background: no box
     assert sum(v > 0.1 for v in drawn) >= 6, drawn
 
 
@@ -243,12 +248,6 @@ def test_foliage_draws_sky_gaps_in_a_canopy_around_the_lights_and_adds_no_box(tm
         drawn_canopies += int(canopy.sum() > 50)
     assert drawn_canopies >= 20, drawn_canopies   # a few lie mostly outside the crop
     assert gaps >= 15, gaps          # most canopies show the sky through them
-    cv2.imwrite(str(tmp_path / "bg.png"), np.full((200, 300, 3), 150, np.uint8))
-    quiet = dict(crop_width=128, crop_height=128, flip=0.0, brightness=0.0, contrast=0.0, blur=0.0, noise=0.0)
-    model = ModelConfig(input_width=320, input_height=192)
-    ds = CropDataset([Sample(tmp_path / "bg.png", 300, 200)], DataConfig(**quiet, paste_foliage=1.0), model,
-                     length=8, seed=0)
-    plain = CropDataset([Sample(tmp_path / "bg.png", 300, 200)], DataConfig(**quiet), model, length=8, seed=0)
-    assert all(len(ds[i][1]) == 0 for i in range(8))    # background: no box
-    drawn = [float((ds[i][0] - plain[i][0]).abs().max()) for i in range(8)]
+    boxes, drawn = _drawn_on_a_bare_background(tmp_path, paste_foliage=1.0)
+    assert all(n == 0 for n in boxes)    # background: no box
     assert sum(v > 0.1 for v in drawn) >= 6, drawn
