@@ -187,7 +187,9 @@ def test_distractors_are_drawn_around_the_lights_and_add_no_box(tmp_path):
     assert sum(v > 0.1 for v in drawn) >= 6, drawn
 
 
-def test_real_light_crops_are_pasted_as_their_housing_with_their_colour_at_most_twice_their_size(tmp_path):
+def _crop_folder_dataset(tmp_path, **data):
+    """Real-crop pasting on a plain grey background, from a folder of one red and one green 80x30 px
+    head (its housing 54x24 px, a pole up to the crop's top edge, pale sky around)."""
     for colour, bgr in (("red", (40, 40, 220)), ("green", (120, 200, 40))):
         (tmp_path / "crops" / colour).mkdir(parents=True)
         head = np.full((80, 30, 3), 235, np.uint8)                 # pale sky around the housing
@@ -198,9 +200,14 @@ def test_real_light_crops_are_pasted_as_their_housing_with_their_colour_at_most_
     cv2.imwrite(str(tmp_path / "bg.png"), np.full((200, 300, 3), 150, np.uint8))
     s = Sample(tmp_path / "bg.png", 300, 200)
     model = ModelConfig(input_width=320, input_height=192)
-    data = DataConfig(crop_width=256, crop_height=256, paste_crop_lights=1.0, paste_crops=str(tmp_path / "crops"),
-                      paste_crop_heights=(100.0, 200.0), flip=0.0, brightness=0.0, contrast=0.0, blur=0.0, noise=0.0)
-    ds = CropDataset([s], data, model, length=12, seed=0)
+    cfg = DataConfig(crop_width=256, crop_height=256, paste_crop_lights=1.0, paste_crops=str(tmp_path / "crops"),
+                     paste_crop_heights=(100.0, 200.0), flip=0.0, brightness=0.0, contrast=0.0, blur=0.0, noise=0.0,
+                     **data)
+    return CropDataset([s], cfg, model, length=12, seed=0)
+
+
+def test_real_light_crops_are_pasted_as_their_housing_with_their_colour_at_most_twice_their_size(tmp_path):
+    ds = _crop_folder_dataset(tmp_path)
     seen = set()
     for i in range(12):
         image, target = ds[i]
@@ -214,6 +221,24 @@ def test_real_light_crops_are_pasted_as_their_housing_with_their_colour_at_most_
             assert inner.mean() < 100                           # the dark housing is there
             margin = bgr[max(0, int(y1) - 5):int(y1) - 2, int(x1):int(x2)]
             assert len(margin) == 0 or margin.mean() < 160      # the pale margin (235) faded into the scene (114-150)
+            seen.add(int(c))
+    assert seen == {LightState.RED.detector_class(), LightState.GREEN.detector_class()}
+
+
+def test_real_light_crops_turned_on_their_side_are_horizontal_housings_with_the_red_lamp_left(tmp_path):
+    ds = _crop_folder_dataset(tmp_path, paste_crop_horizontal=1.0)
+    seen = set()
+    for i in range(12):
+        image, target = ds[i]
+        assert len(target) >= 1
+        bgr = (image.numpy()[::-1].transpose(1, 2, 0) * 255)
+        for c, x1, y1, x2, y2 in target.numpy():
+            assert 66 <= x2 - x1 <= 110                        # the housing's long side, now across, at most twice
+            assert abs((y2 - y1) / (x2 - x1) - 24 / 54) < 0.06  # lying down: as tall as the upright one was wide
+            head = bgr[int(y1):int(y2), int(x1):int(x2)]
+            lamp = np.unravel_index(np.argmax(head.max(axis=2) - head.min(axis=2)), head.shape[:2])[1]
+            red = int(c) == LightState.RED.detector_class()
+            assert (lamp < (x2 - x1) / 2) == red               # the top lamp (red) turned to the left
             seen.add(int(c))
     assert seen == {LightState.RED.detector_class(), LightState.GREEN.detector_class()}
 

@@ -117,6 +117,42 @@ def test_detector_exception_stops_the_pipeline(synth_clip):
     assert no_pipeline_threads()
 
 
+def test_a_slow_detector_does_not_time_out_the_run(synth_clip):
+    """``timeout_s`` is for a stalled source: a detector slower than it (a loaded machine) still
+    gives every frame its result."""
+    folder, samples = synth_clip
+
+    class SlowStart(OracleDetector):
+        calls = 0
+
+        def __call__(self, frame):
+            self.calls += 1
+            if self.calls <= 2:
+                time.sleep(0.6)
+            return super().__call__(frame)
+
+    out, s = collect(Pipeline(PipelineConfig(timeout_s=0.2), SlowStart(samples)), FolderSource(folder / "frames"))
+    assert s.frames_processed == s.frames_read == len(out) == len(samples)
+    assert no_pipeline_threads()
+
+
+def test_a_stalled_source_fails_the_run_with_one_clear_error(synth_clip):
+    from tlr.errors import TlrError
+    folder, samples = synth_clip
+
+    class Stalls(FolderSource):
+        def __iter__(self):
+            for k, item in enumerate(super().__iter__()):
+                if k == 5:
+                    time.sleep(2.0)
+                yield item
+
+    with pytest.raises(TlrError, match=r"no new frame for 0.6 s \(source stalled\)"):
+        Pipeline(PipelineConfig(timeout_s=0.6), OracleDetector(samples)).run(Stalls(folder / "frames"), lambda r: None)
+    time.sleep(2.0)
+    assert no_pipeline_threads()
+
+
 def test_interrupt_stops_within_a_second(synth_clip):
     folder, samples = synth_clip
 

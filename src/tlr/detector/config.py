@@ -105,6 +105,8 @@ class DataConfig:
                                        # against the sky) into a crop, at up to twice their own size: real heads
                                        # larger than the labelled images' (whose lights are small at the input)
     paste_crop_heights: tuple[float, float] = (24.0, 200.0)  # their height in network pixels, log-uniform
+    paste_crop_horizontal: float = 0.0  # probability that a pasted real head is turned on its side (the crops are
+                                       # all vertical); its long side is then drawn from paste_crop_heights
     paste_synth_empty: bool = False    # paste them only into crops that show no real light (so that no real
                                        # light's crop is changed: the real sources keep all their own samples)
 

@@ -207,7 +207,9 @@ class CropDataset(torch.utils.data.Dataset):
         ``data.paste_crop_heights``, never more than twice their own size. The margin is faded out
         (whatever is close to the colour of the crop's own edge becomes transparent, softly), so that
         no pale rectangle marks a pasted head, and the box is what stays: the housing. Skipped where
-        it would overlap a box already there."""
+        it would overlap a box already there. With ``data.paste_crop_horizontal`` a head is turned on
+        its side (a horizontal head, its long side drawn from the same heights): the crops are all
+        vertical, and horizontal heads hang over the roads of Japan, Korea, Brazil and much of the US."""
         d = self.data
         ch, cw = crop.shape[:2]
         boxes, cls = list(boxes), list(cls)
@@ -216,9 +218,15 @@ class CropDataset(torch.utils.data.Dataset):
             src = self._crop_cache.get(path)
             if src is None:
                 src = self._crop_cache[path] = read_image(path)
-            sh, sw = src.shape[:2]
-            h = min(math.exp(rng.uniform(*np.log(d.paste_crop_heights))), 2.0 * sh, 0.9 * ch)
-            ph, pw = max(2, int(round(h))), max(2, int(round(h * sw / sh)))
+            if d.paste_crop_horizontal and rng.random() < d.paste_crop_horizontal:
+                src = np.ascontiguousarray(np.rot90(src))   # on its side: the top lamp (red) on the left
+                sh, sw = src.shape[:2]
+                w = min(math.exp(rng.uniform(*np.log(d.paste_crop_heights))), 2.0 * sw, 0.9 * cw)
+                ph, pw = max(2, int(round(w * sh / sw))), max(2, int(round(w)))
+            else:
+                sh, sw = src.shape[:2]
+                h = min(math.exp(rng.uniform(*np.log(d.paste_crop_heights))), 2.0 * sh, 0.9 * ch)
+                ph, pw = max(2, int(round(h))), max(2, int(round(h * sw / sh)))
             if pw >= cw or ph >= ch:
                 continue
             px, py = int(rng.integers(0, cw - pw)), int(rng.integers(0, ch - ph))

@@ -231,7 +231,8 @@ class PipelineConfig:
                                       # ends (0: never merged)
     min_track_confidence: float = 0.5 # a target whose filter confidence drops below is "not seen" this frame
     queue_size: int = 8               # bounded queues between threads
-    timeout_s: float = 10.0           # a thread waiting this long for its input fails the run
+    timeout_s: float = 10.0           # the source giving no frame for this long fails the run (a stalled camera or
+                                      # stream); threads that are only slow (a loaded machine) never do
     seed: int = 0
 
     def validate(self) -> None:

@@ -125,7 +125,7 @@ class _Slot:
                     return None
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    raise TlrError(f"no new frame for {timeout:.0f} s (source stalled)")
+                    raise TlrError(f"no new frame for {timeout:g} s (source stalled)")
                 self.cond.wait(min(POLL_S, left))
         return None
 
@@ -149,6 +149,7 @@ class Pipeline:
         self.classifier = classifier if config.classifier.enabled else None
         self.stop = threading.Event()
         self.errors: list[BaseException] = []
+        self.source_wait: float | None = None   # when the reader began waiting for the source's next frame
 
     # -- helpers ---------------------------------------------------------------------------
     def _put(self, q: queue.Queue, item) -> bool:
@@ -162,13 +163,16 @@ class Pipeline:
         return False
 
     def _get(self, q: queue.Queue, what: str):
-        deadline = time.monotonic() + self.cfg.timeout_s
+        """The next item of ``q``; END when the pipeline stops. Fails only when the source stalls
+        (the reader has waited ``timeout_s`` for its next frame): a thread that is merely slow,
+        on a loaded machine or with a slow detector, never fails the run."""
         while not self.stop.is_set():
             try:
                 return q.get(timeout=POLL_S)
             except queue.Empty:
-                if time.monotonic() > deadline:
-                    raise TlrError(f"{what}: nothing arrived for {self.cfg.timeout_s:.0f} s")
+                since = self.source_wait
+                if since is not None and time.monotonic() - since > self.cfg.timeout_s:
+                    raise TlrError(f"{what}: no new frame for {self.cfg.timeout_s:g} s (source stalled)")
         return END
 
     def _timed_frames(self, source: FrameSource, summary: RunSummary, lazy: bool = False):
@@ -177,7 +181,9 @@ class Pipeline:
         it = source.lazy() if lazy else iter(source)
         while not self.stop.is_set():
             t0 = time.perf_counter()
+            self.source_wait = time.monotonic()
             item = next(it, None)
+            self.source_wait = None
             if item is None:
                 return
             if not lazy or item[2].decoded:   # decoded already (a video): reading's time
@@ -425,13 +431,13 @@ class _EveryFrameRun:
                 self.results_cond.notify_all()
 
     def _wait_result(self, i: int) -> Detections | None:
-        deadline = time.monotonic() + self.cfg.timeout_s
+        """Frame ``i``'s detections, once the detection thread has them (it holds the frame already:
+        it was queued for detection before tracking); None when the pipeline stops, as it does
+        when the detector raises."""
         with self.results_cond:
             while i not in self.results:
                 if self.pipe.stop.is_set():
                     return None
-                if time.monotonic() > deadline:
-                    raise TlrError(f"detection of frame {i} did not arrive within {self.cfg.timeout_s:.0f} s")
                 self.results_cond.wait(POLL_S)
             return self.results.pop(i)
 
