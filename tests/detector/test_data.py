@@ -206,40 +206,40 @@ def _crop_folder_dataset(tmp_path, **data):
     return CropDataset([s], cfg, model, length=12, seed=0)
 
 
-def test_real_light_crops_are_pasted_as_their_housing_with_their_colour_at_most_twice_their_size(tmp_path):
-    ds = _crop_folder_dataset(tmp_path)
-    seen = set()
+def _pasted_heads(ds):
+    """Each box in the dataset's 12 crops (every crop has one) with its crop in BGR, 0-255."""
     for i in range(12):
         image, target = ds[i]
         assert len(target) >= 1
         bgr = (image.numpy()[::-1].transpose(1, 2, 0) * 255)
         for c, x1, y1, x2, y2 in target.numpy():
-            assert 0 <= x1 < x2 <= 256 and 0 <= y1 < y2 <= 256
-            assert 66 <= y2 - y1 <= 110                        # the housing (54 of 80 px) at 100-160 px: at most twice
-            assert abs((x2 - x1) / (y2 - y1) - 24 / 54) < 0.06  # the housing's shape, not the crop's nor the pole's
-            inner = bgr[int(y1) + 3:int(y2) - 3, int(x1) + 3:int(x2) - 3]
-            assert inner.mean() < 100                           # the dark housing is there
-            margin = bgr[max(0, int(y1) - 5):int(y1) - 2, int(x1):int(x2)]
-            assert len(margin) == 0 or margin.mean() < 160      # the pale margin (235) faded into the scene (114-150)
-            seen.add(int(c))
+            yield int(c), x1, y1, x2, y2, bgr
+
+
+def test_real_light_crops_are_pasted_as_their_housing_with_their_colour_at_most_twice_their_size(tmp_path):
+    seen = set()
+    for c, x1, y1, x2, y2, bgr in _pasted_heads(_crop_folder_dataset(tmp_path)):
+        assert 0 <= x1 < x2 <= 256 and 0 <= y1 < y2 <= 256
+        assert 66 <= y2 - y1 <= 110                        # the housing (54 of 80 px) at 100-160 px: at most twice
+        assert abs((x2 - x1) / (y2 - y1) - 24 / 54) < 0.06  # the housing's shape, not the crop's nor the pole's
+        inner = bgr[int(y1) + 3:int(y2) - 3, int(x1) + 3:int(x2) - 3]
+        assert inner.mean() < 100                           # the dark housing is there
+        margin = bgr[max(0, int(y1) - 5):int(y1) - 2, int(x1):int(x2)]
+        assert len(margin) == 0 or margin.mean() < 160      # the pale margin (235) faded into the scene (114-150)
+        seen.add(int(c))
     assert seen == {LightState.RED.detector_class(), LightState.GREEN.detector_class()}
 
 
 def test_real_light_crops_turned_on_their_side_are_horizontal_housings_with_the_red_lamp_left(tmp_path):
-    ds = _crop_folder_dataset(tmp_path, paste_crop_horizontal=1.0)
     seen = set()
-    for i in range(12):
-        image, target = ds[i]
-        assert len(target) >= 1
-        bgr = (image.numpy()[::-1].transpose(1, 2, 0) * 255)
-        for c, x1, y1, x2, y2 in target.numpy():
-            assert 66 <= x2 - x1 <= 110                        # the housing's long side, now across, at most twice
-            assert abs((y2 - y1) / (x2 - x1) - 24 / 54) < 0.06  # lying down: as tall as the upright one was wide
-            head = bgr[int(y1):int(y2), int(x1):int(x2)]
-            lamp = np.unravel_index(np.argmax(head.max(axis=2) - head.min(axis=2)), head.shape[:2])[1]
-            red = int(c) == LightState.RED.detector_class()
-            assert (lamp < (x2 - x1) / 2) == red               # the top lamp (red) turned to the left
-            seen.add(int(c))
+    for c, x1, y1, x2, y2, bgr in _pasted_heads(_crop_folder_dataset(tmp_path, paste_crop_horizontal=1.0)):
+        assert 66 <= x2 - x1 <= 110                        # the housing's long side, now across, at most twice
+        assert abs((y2 - y1) / (x2 - x1) - 24 / 54) < 0.06  # lying down: as tall as the upright one was wide
+        head = bgr[int(y1):int(y2), int(x1):int(x2)]
+        lamp = np.unravel_index(np.argmax(head.max(axis=2) - head.min(axis=2)), head.shape[:2])[1]
+        red = int(c) == LightState.RED.detector_class()
+        assert (lamp < (x2 - x1) / 2) == red               # the top lamp (red) turned to the left
+        seen.add(int(c))
     assert seen == {LightState.RED.detector_class(), LightState.GREEN.detector_class()}
 
 

@@ -218,15 +218,13 @@ class CropDataset(torch.utils.data.Dataset):
             src = self._crop_cache.get(path)
             if src is None:
                 src = self._crop_cache[path] = read_image(path)
-            if d.paste_crop_horizontal and rng.random() < d.paste_crop_horizontal:
+            turn = d.paste_crop_horizontal and rng.random() < d.paste_crop_horizontal
+            if turn:
                 src = np.ascontiguousarray(np.rot90(src))   # on its side: the top lamp (red) on the left
-                sh, sw = src.shape[:2]
-                w = min(math.exp(rng.uniform(*np.log(d.paste_crop_heights))), 2.0 * sw, 0.9 * cw)
-                ph, pw = max(2, int(round(w * sh / sw))), max(2, int(round(w)))
-            else:
-                sh, sw = src.shape[:2]
-                h = min(math.exp(rng.uniform(*np.log(d.paste_crop_heights))), 2.0 * sh, 0.9 * ch)
-                ph, pw = max(2, int(round(h))), max(2, int(round(h * sw / sh)))
+            sh, sw = src.shape[:2]
+            size = math.exp(rng.uniform(*np.log(d.paste_crop_heights)))   # the long side
+            h = min(size, 2.0 * sw, 0.9 * cw) * sh / sw if turn else min(size, 2.0 * sh, 0.9 * ch)
+            ph, pw = max(2, int(round(h))), max(2, int(round(h * sw / sh)))
             if pw >= cw or ph >= ch:
                 continue
             px, py = int(rng.integers(0, cw - pw)), int(rng.integers(0, ch - ph))
