@@ -31,11 +31,22 @@ def run_logged(cmd: list[str], log: Path, cwd: Path) -> None:
 
 
 def add_candidate_args(ap: argparse.ArgumentParser) -> None:
-    """``--model``, ``--verifier`` and ``--name``: a pipeline benchmark on a candidate detector (and
-    verifier) instead of the shipped ones, written to its own results files."""
+    """``--model``, ``--verifier``, ``--set`` and ``--name``: a pipeline benchmark on a candidate
+    detector (and verifier) instead of the shipped ones, or with pipeline settings other than the
+    defaults, written to its own results files."""
     ap.add_argument("--model", default=None, help="detector ONNX (default: the shipped one)")
     ap.add_argument("--verifier", default="auto", help="auto (the shipped verifier with the shipped detector) | none | ONNX")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a pipeline setting other than the default, as `tlr run --set` (repeatable)")
     ap.add_argument("--name", default="", help="results file suffix")
+
+
+def candidate_config(args: argparse.Namespace):
+    """The pipeline defaults with ``add_candidate_args``' ``--set`` settings."""
+    from tlr.config import load_config
+    from tlr.pipeline.config import PipelineConfig
+
+    return load_config(None, PipelineConfig, args.set)
 
 
 def candidate_detector(cfg, args: argparse.Namespace):

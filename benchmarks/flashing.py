@@ -20,7 +20,7 @@ from collections import Counter
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _machine import add_candidate_args, candidate_detector, describe, results_suffix  # noqa: E402
+from _machine import add_candidate_args, candidate_config, candidate_detector, describe, results_suffix  # noqa: E402
 
 from tlr.io.sources import FolderSource  # noqa: E402
 from tlr.pipeline.config import PipelineConfig  # noqa: E402
@@ -38,11 +38,12 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     add_candidate_args(ap)
     args = ap.parse_args()
-    det = candidate_detector(PipelineConfig(), args)
+    base = candidate_config(args)
+    det = candidate_detector(base, args)
     rows, real = [], []
     for seed in (31, 32, 33):
         for motion, resume in ((True, 1), (False, 1), (True, 2)):
-            row, out = per_light(seed, True, True, motion, detector=det, resume_hits=resume)
+            row, out = per_light(seed, True, True, motion, detector=det, base=base, resume_hits=resume)
             real.append(row)
             if not motion or resume != 1:
                 continue
@@ -53,7 +54,7 @@ def main():
                          "states_when_flashing": dict(Counter(s for f, s in old if f)),
                          "states_when_not": dict(Counter(s for f, s in old if not f))})
             print(rows[-1])
-    blind = [per_light(seed, lost, hold, motion, resume_hits=resume)[0] for seed in (31, 32, 33)
+    blind = [per_light(seed, lost, hold, motion, base=base, resume_hits=resume)[0] for seed in (31, 32, 33)
              for lost, hold, motion, resume in ((True, True, True, 1), (True, True, True, 2), (True, True, False, 1),
                                                 (True, False, True, 1), (False, False, True, 1))]
     lines = ["# Flashing lights with the real detector", "", f"Machine: {describe()}", "Command: `python benchmarks/flashing.py " + " ".join(sys.argv[1:]) + "`",

@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _machine import add_candidate_args, candidate_detector, describe, pipeline_drive, results_suffix  # noqa: E402
+from _machine import add_candidate_args, candidate_config, candidate_detector, describe, pipeline_drive, results_suffix  # noqa: E402
 
 from tlr.datasets import read_dataset  # noqa: E402
 from tlr.eval.pipeline import evaluate_pipeline  # noqa: E402
@@ -54,7 +54,7 @@ def main() -> None:
     for seed in (21, 22, 23, 24):
         folder = pipeline_drive(seed, 300)
         seqs.append((f"synthetic seed {seed}", read_dataset(folder / "labels.csv"), folder / "frames"))
-    base = PipelineConfig()
+    base = candidate_config(args)
     det = candidate_detector(base, args)
     rows = []
     for name, samples, frames in seqs:

@@ -100,9 +100,10 @@ def make_clip(kind: str, boxes: dict[int, np.ndarray]) -> tuple[Path, dict[int, 
     return path, truth
 
 
-def run_tlr(clip: Path, model: str | None = None, verifier: str = "auto") -> list[dict]:
+def run_tlr(clip: Path, model: str | None = None, verifier: str = "auto", settings: list[str] = ()) -> list[dict]:
     out = CACHE / f"{clip.stem}_out"
     extra = (["--model", model] if model else []) + (["--set", f"detector.verifier={verifier}"] if verifier != "auto" else [])
+    extra += [a for s in settings for a in ("--set", s)]
     subprocess.run([sys.executable, "-m", "tlr.cli", "run", str(clip), "--out", str(out), *extra], check=True,
                    stdout=subprocess.DEVNULL)
     with open(out / "lights.jsonl", encoding="utf-8") as f:
@@ -185,7 +186,7 @@ def main() -> None:
     rows, sheets = [], []
     for kind in ("flashing", "covered"):
         clip, truth = make_clip(kind, boxes)
-        records = run_tlr(clip, args.model, args.verifier)
+        records = run_tlr(clip, args.model, args.verifier, args.set)
         rows.append(score(kind, records, truth, boxes))
         print(rows[-1], flush=True)
         sheets.append((clip, records))
