@@ -11,8 +11,9 @@ the best box on each (IoU > 0.1); and the boxes at the operating point that matc
 - *bridging*: touching two or more heads, none at IoU 0.5: one box where a detector should see
   two heads standing close;
 - *background*: touching no head.
-And the tracker's window around each head (``roi``: the detector alone, no verifier, as the
-tracking thread runs it every frame): the share of heads whose nearest box in it is at IoU 0.5.
+And the tracker's window around each head (the pipeline's ``roi`` settings, with the verifier
+where ``roi.verify`` is on, as the tracking thread runs it every frame; ``--set roi.verify=false``:
+the detector alone): the share of heads whose nearest box in it is at IoU 0.5.
 The pipeline's precision on the drives counts every one of these that becomes a target.
 
 Writes benchmarks/results/synth_boxes_<name>.{md,json}.
@@ -29,6 +30,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _machine import describe, pipeline_drive  # noqa: E402
+
+from tlr.config import load_config  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SEEDS = (21, 22, 23, 24)
@@ -130,11 +133,13 @@ def main() -> None:
     ap.add_argument("--name", required=True, help="results file suffix")
     ap.add_argument("--every", type=int, default=3, help="every n-th frame of each 300-frame drive")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a pipeline setting (roi.*)")
     args = ap.parse_args()
     pairs = {"shipped pair": DetectorRuntime(None, threads=args.threads),
              args.name: DetectorRuntime(args.model, threads=args.threads, verifier=args.verifier)}
-    roi = PipelineConfig().roi
-    windows = {"size": roi.size, "context": roi.context, "zoom": roi.zoom, "small_size": roi.small_size}
+    roi = load_config(None, PipelineConfig, args.set).roi
+    windows = {"size": roi.size, "context": roi.context, "zoom": roi.zoom, "small_size": roi.small_size,
+               "verify": roi.verify}
     results = {}
     for name, det in pairs.items():
         drives = {seed: score_drive(det, pipeline_drive(seed), args.every, windows, roi.max_shift) for seed in SEEDS}
@@ -162,7 +167,8 @@ def main() -> None:
         u = r["unmatched"]
         per = ", ".join(f"{s}: {d['misplaced']}/{d['bridging']}/{d['background']}" for s, d in r["unmatched_per_drive"].items())
         lines.append(f"| {name} | {u['misplaced']} | {u['bridging']} | {u['background']} | {per} |")
-    lines += ["", "## The tracker's window around each head (the pipeline's `roi` settings, no verifier: as the tracker runs them)", "",
+    lines += ["", "## The tracker's window around each head (the pipeline's `roi` settings"
+              f"{', with the verifier' if roi.verify else ', no verifier'}: as the tracker runs them)", "",
               f"Window {roi.size} px, context {roi.context:g}, zoom {roi.zoom:g}; the box nearest the head's centre within "
               f"{roi.max_shift:g} of its heights (how a window re-centres a target).", "",
               "| detector | " + " | ".join(bins) + " |", "|---|" + "---|" * len(bins)]

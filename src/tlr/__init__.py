@@ -21,7 +21,7 @@ caller set it), so no run sends anything anywhere or writes a client id into ``~
 import os as _os
 
 _os.environ.setdefault("OPENVINO_TELEMETRY_OPTOUT", "1")
-__version__ = "0.14.0"
+__version__ = "0.15.0"
 
 _EXPORTS = {
     "Recognizer": "tlr.api", "Result": "tlr.api", "Light": "tlr.api",

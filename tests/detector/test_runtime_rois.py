@@ -106,6 +106,39 @@ def test_small_windows_for_small_lights_keep_the_sharpness(monkeypatch):
         det.detect_rois(large, large_truth, small_size=50)
 
 
+def test_verified_windows_fuse_the_verifiers_look_by_the_box_size_in_the_window(monkeypatch):
+    """``verify``: a window's boxes carry the detector's and the verifier's scores, fused by the
+    box's size at the window's input (not the frame's), at the fused operating point; the
+    tracking thread verifies with its own copy of the verifier."""
+    import tlr.detector.runtime as runtime
+    from tlr.classifier.verifier import fuse
+
+    scales = []
+
+    def window(*args):
+        scales.append(args[2])
+        return Window(*args)
+
+    monkeypatch.setattr(runtime, "Window", window)
+    det = DetectorRuntime(threads=1)
+    assert det.verifier is not None
+    frame, truth = scene(60)   # 60 px: a 180 px window, the head 32 px at its input, 48 at the frame's
+    rough = truth + np.array([4, -3, 4, -3], np.float32)
+    found = det.detect_rois(frame, rough, zoom=1.25, verify=True)
+    assert det._roi_verifier is not None and det._roi_verifier is not det.verifier
+    assert len(found) == 2 and len(scales) == 2 and not np.allclose(scales, 0.8)   # windows finer than the frame
+    for t, d, scale in zip(truth, found, scales):
+        assert len(d) and iou_matrix(t[None], d.xyxy).max() >= 0.6
+        side = np.maximum(d.xyxy[:, 2] - d.xyxy[:, 0], d.xyxy[:, 3] - d.xyxy[:, 1]) * scale
+        expect = fuse(d.data["detector_score"], d.data["light_prob"], side, det.verifier.fusion)
+        assert np.allclose(d.score, expect, atol=1e-5)
+        assert (d.score >= det.score_threshold).all() and not np.allclose(d.score, d.data["detector_score"])
+    plain = DetectorRuntime(threads=1, verifier="none")   # no verifier: verify changes nothing
+    a = plain.detect_rois(frame, rough, verify=True)
+    b = plain.detect_rois(frame, rough)
+    assert [np.allclose(x.score, y.score) for x, y in zip(a, b)] == [True, True]
+
+
 @pytest.mark.parametrize("backend", ["openvino", "onnxruntime"])
 def test_pyramid_adds_only_large_lights_from_its_coarse_level(backend):
     """A coarse level whose size floor nothing reaches changes nothing; a head too large for the

@@ -4,6 +4,7 @@ must start its target from the pixels it was found on, then catch up with the li
 import numpy as np
 import pytest
 
+from tlr.config import load_config
 from tlr.errors import TlrError
 from tlr.pipeline.config import DarkHoldConfig, LostConfig, PipelineConfig, RoiConfig
 from tlr.pipeline.recognizer import Recognizer
@@ -77,6 +78,7 @@ class FakeWindows:
 
     def __call__(self, frame, boxes, **kw):
         self.calls.append(len(boxes))
+        self.kwargs = kw
         x = self.where()
         return [det(x, self.probs) for _ in boxes]
 
@@ -99,6 +101,19 @@ def test_windows_refine_targets_between_detections():
             assert abs((out.xyxy[0, 0] + out.xyxy[0, 2]) / 2 - (xs[i] + 6)) < 1.0
     # no window on frames 0 (nothing tracked) and 1 (just detected); one target on each later frame
     assert windows.calls == [1] * 6
+    assert windows.kwargs["verify"] is True   # roi.verify (default): the verifier's look in the windows too
+
+
+def test_roi_verify_off_leaves_the_windows_to_the_detectors_own_score():
+    windows = FakeWindows(lambda: 100)
+    rec = Recognizer(load_config(None, PipelineConfig, ["seed=0", "roi.verify=false"]), roi_detector=windows)
+    frame = frame_with_light(100)
+    for i in range(3):
+        rec.track(i, frame)
+        if i < 2:
+            rec.apply_detection(i, det(100), i, frame)
+        rec.refine(i, frame)
+    assert windows.calls and "verify" not in windows.kwargs
 
 
 def test_a_window_budget_goes_to_the_targets_corrected_longest_ago():

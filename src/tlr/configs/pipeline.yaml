@@ -31,7 +31,8 @@ roi:                       # the detector on a window around each tracked light,
   zoom: 1.25               # windows up to 1.25x finer than the full frame, never finer than native pixels
   max_targets: 16
   max_shift: 1.0           # a window's nearest box re-centres the target within this many box heights
-  score_threshold: null    # null = the model's operating point
+  score_threshold: null    # null = the model's operating point (with verify: the verifier's, on the fused score)
+  verify: true             # the windows' boxes get the verifier's second look too, one operating point (docs/detector.md)
   update_classes: true     # a window's classes replace the target's ...
   class_min_prob: 0.9      # ... when its best class is this sure (0.8: flashing lost)
   confirm_candidates: live # a window on a later frame confirms a candidate (live mode only: measured)

@@ -86,6 +86,8 @@ class DetectorRuntime:
         self.class_names = meta["tlr_class_names"]
         detect = meta["tlr_config"].get("detect", {})
         self.verifier = _open_verifier(verifier, path, backend)
+        self._verifier_backend = backend
+        self._roi_verifier = None   # the tracking thread's own copy of the verifier (detect_rois with verify)
         #: the model's own operating point: windows around tracked lights (``detect_rois``) use it,
         #: as they are not verified
         self.detector_threshold = detect.get("score_threshold", 0.35)
@@ -285,7 +287,8 @@ class DetectorRuntime:
         return self._levels[scale]
 
     def detect_rois(self, frame: np.ndarray, boxes: np.ndarray, *, size: int = 96, context: float = 3.0,
-                    score_threshold: float | None = None, zoom: float = 1.0, small_size: int = 0) -> list[Detections]:
+                    score_threshold: float | None = None, zoom: float = 1.0, small_size: int = 0,
+                    verify: bool = False) -> list[Detections]:
         """Detect inside a square window around each of ``boxes`` (xyxy, frame pixels): one batch
         of ``size`` x ``size`` network inputs. A window is ``context`` times the box's long side,
         and never smaller than ``size`` network pixels at ``zoom`` times the full frame's scale
@@ -293,21 +296,62 @@ class DetectorRuntime:
         light is seen at least as sharply as in a full-frame detection. ``small_size`` (a
         multiple of 32, 0: off): a light whose ``context`` fits in that many network pixels at the
         same scale gets a window of that size instead (as sharp, less around it; a second batch).
-        Returns one ``Detections`` per box, in frame pixels. Thread-safe against ``__call__`` (its
-        own compiled models and requests)."""
+        ``verify`` (with a verifier): the windows' boxes get the verifier's second look too, fused
+        by their size at the window's input, and ``score_threshold`` (default: the verifier's
+        operating point) applies to the fused score, as in a full-frame detection; without it the
+        detector's own score at its own threshold decides. Returns one ``Detections`` per box, in
+        frame pixels. Thread-safe against ``__call__`` (its own compiled models and requests, and
+        its own verifier)."""
         if not self.roi_capable:
             raise TlrError(f"{self.path}: fixed input size; windows around tracks need a model exported "
                            "with dynamic axes (re-export it with 'tlr export')")
         if size % 32 or small_size % 32 or small_size < 0:
             raise TlrError(f"window sizes must be a multiple of 32, got {size} and {small_size}")
+        if verify and self.verifier is not None:
+            return self._verified_windows(frame, boxes, size, context, self.score_threshold if score_threshold is None
+                                          else score_threshold, zoom, small_size)
         thr = ((self.detector_threshold if self.verifier else self.score_threshold) if score_threshold is None
                else score_threshold)
         return self._windows(frame, boxes, size, context, thr, zoom, small_size, self._roi)
 
+    def _verified_windows(self, frame: np.ndarray, boxes: np.ndarray, size: int, context: float, thr: float,
+                          zoom: float, small_size: int) -> list[Detections]:
+        """``detect_rois`` with ``verify``: every box whose fused score can reach ``thr`` at its
+        size in its window, verified (one batch over all windows) and kept at fused ``thr``."""
+        fusion = self.verifier.fusion
+        scales: list[float] = []
+        found = self._windows(frame, boxes, size, context, candidate_threshold(thr, fusion), zoom, small_size,
+                              self._roi, scales)
+        sizes = []
+        for k, (d, scale) in enumerate(zip(found, scales)):
+            side = np.maximum(d.xyxy[:, 2] - d.xyxy[:, 0], d.xyxy[:, 3] - d.xyxy[:, 1]) * scale
+            keep = np.nonzero(d.score >= candidate_threshold(thr, fusion, side))[0]
+            found[k] = d[keep]
+            sizes.append(side[keep])
+        counts = [len(d) for d in found]
+        if not sum(counts):
+            return found
+        if self._roi_verifier is None:   # the tracking thread's own (a compiled request is not thread-safe)
+            self._roi_verifier = LightVerifier(self.verifier.path, backend=self._verifier_backend)
+        every = Detections.concatenate([d for d in found if len(d)])
+        prob = self._roi_verifier(frame, every.xyxy)
+        fused = fuse(every.score, prob, np.concatenate(sizes), fusion)
+        out, start = [], 0
+        for n, d in zip(counts, found):
+            if n:
+                d.data["detector_score"], d.data["light_prob"] = d.score, prob[start:start + n]
+                d.score = fused[start:start + n]
+                d = d[np.nonzero(d.score >= thr)[0]]
+                d = d[np.argsort(-d.score, kind="stable")]
+            out.append(d)
+            start += n
+        return out
+
     def _windows(self, frame: np.ndarray, boxes: np.ndarray, size: int, context: float, thr: float, zoom: float,
-                 small_size: int, requests: dict) -> list[Detections]:
+                 small_size: int, requests: dict, scales: list | None = None) -> list[Detections]:
         """``detect_rois``'s work, with the compiled requests of ``requests`` (the tracking
-        thread's windows and the detection thread's zoom each have their own)."""
+        thread's windows and the detection thread's zoom each have their own); ``scales``, when
+        given, gets each window's network pixels per frame pixel."""
         boxes = np.asarray(boxes, np.float32).reshape(-1, 4)
         if len(boxes) == 0:
             return []
@@ -325,6 +369,8 @@ class DetectorRuntime:
             side = max(net / finest, need)
             win = Window((x1 + x2 - side) / 2, (y1 + y2 - side) / 2, net / side, W, H)
             windows.append(win)
+            if scales is not None:
+                scales.append(win.scale)
             groups.setdefault(net, []).append((k, win.apply(frame, net)))
         found: list[Detections | None] = [None] * len(boxes)
         for net, items in groups.items():

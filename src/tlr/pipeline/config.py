@@ -76,7 +76,10 @@ class RoiConfig:
     max_shift: float = 1.0            # a window's nearest box re-centres the target if their centres are at
                                       # most this many box heights apart (as the buffer matches; measured
                                       # against an IoU >= 0.3 gate: benchmarks/results/live_replay.md)
-    score_threshold: float | None = None   # None = the model's operating point
+    score_threshold: float | None = None   # None = the model's operating point (with verify: the verifier's)
+    verify: bool = True               # the windows' boxes get the verifier's second look, fused as in a full-frame
+                                      # detection, and score_threshold applies to the fused score (off: the
+                                      # detector's own score at its own threshold; measured in docs/detector.md)
     update_classes: bool = True       # a window's class probabilities replace the target's ...
     class_min_prob: float = 0.9       # ... only when its most likely class has this probability (measured:
                                       # the classifier is unsure on a flashing lamp's dark phase; at 0.8

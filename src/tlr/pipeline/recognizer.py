@@ -105,7 +105,7 @@ class LostTarget:
 
 
 class Recognizer:
-    """``roi_detector(frame, boxes, size=, context=, score_threshold=, zoom=) -> list[Detections]``
+    """``roi_detector(frame, boxes, size=, context=, score_threshold=, zoom=[, small_size=, verify=]) -> list[Detections]``
     (``DetectorRuntime.detect_rois``) enables ``refine``; without it ``refine`` does nothing.
     ``classifier(frame, boxes) -> (N, 4)`` probabilities (``StateClassifier``), when given, reads
     every seen light's crop on every ``classifier.every``-th output frame (one batch a frame)."""
@@ -303,6 +303,8 @@ class Recognizer:
             return
         boxes = np.concatenate([cur.xyxy[todo].reshape(-1, 4), cands[later].reshape(-1, 4)]).astype(np.float32)
         extra = {"small_size": rc.small_size} if rc.small_size else {}
+        if rc.verify:
+            extra["verify"] = True
         found = self.roi_detector(frame, boxes, size=rc.size, context=rc.context, score_threshold=rc.score_threshold,
                                   zoom=rc.zoom, **extra)
         before = {int(cur.track_id[k]): self.targets[int(cur.track_id[k])] for k in todo}
