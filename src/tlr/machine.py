@@ -19,7 +19,7 @@ def describe() -> str:
     try:
         with open("/proc/cpuinfo") as f:
             text = f.read()
-        flags = ", ".join(x for x in ("avx512f", "amx_bf16", "avx2") if x in text)
+        flags = ", ".join(x for x in ("avx512f", "avx512_bf16", "amx_bf16", "avx2") if x in text)
     except OSError:
         pass
     return f"{cpu}; {os.cpu_count()} logical cores; {flags}; Python {platform.python_version()}; {platform.system()}"
