@@ -94,9 +94,11 @@ def score_drive(detect, folder: Path, every: int, windows: dict | None = None, m
 def nearest_box(boxes: np.ndarray, head: np.ndarray, max_shift: float) -> np.ndarray | None:
     """The box whose centre is nearest the head's, within ``max_shift`` of its heights (how a
     tracker's window re-centres its target: ``roi.max_shift``), or None."""
+    from tlr.boxes import centre_distance
+
     if not len(boxes):
         return None
-    d = np.hypot((boxes[:, 0] + boxes[:, 2] - head[0] - head[2]) / 2, (boxes[:, 1] + boxes[:, 3] - head[1] - head[3]) / 2)
+    d = centre_distance(head[None], boxes)[0]
     j = int(d.argmin())
     return boxes[j] if d[j] <= max_shift * (head[3] - head[1]) else None
 

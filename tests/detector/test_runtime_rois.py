@@ -24,6 +24,20 @@ def scene(height_px: float):
     return frame.clip(0, 255).astype(np.uint8), np.asarray(boxes, np.float32)
 
 
+def record_window_scales(monkeypatch) -> list[float]:
+    """The scale (network pixels per frame pixel) of every window the runtime makes, in order."""
+    import tlr.detector.runtime as runtime
+
+    scales = []
+
+    def window(*args):
+        scales.append(args[2])
+        return Window(*args)
+
+    monkeypatch.setattr(runtime, "Window", window)
+    return scales
+
+
 def test_window_maps_back_to_frame_pixels():
     frame = np.zeros((100, 200, 3), np.uint8)
     frame[40:50, 175:185] = 255
@@ -58,15 +72,7 @@ def test_windows_find_the_lights_the_frame_detection_finds(backend):
 def test_zoomed_windows_look_at_a_shrunk_frame_in_its_own_pixels(monkeypatch):
     """The full frame is shrunk to the network's input (1280x720 -> 1024x576); a window with
     zoom 1.25 looks at the frame's own pixels (never finer), and still finds a small head."""
-    import tlr.detector.runtime as runtime
-
-    scales = []
-
-    def window(*args):
-        scales.append(args[2])
-        return Window(*args)
-
-    monkeypatch.setattr(runtime, "Window", window)
+    scales = record_window_scales(monkeypatch)
     det = DetectorRuntime(threads=1)
     frame, truth = scene(14)
     for zoom, scale in ((1.0, 0.8), (1.25, 1.0), (2.0, 1.0)):
@@ -110,16 +116,9 @@ def test_verified_windows_fuse_the_verifiers_look_by_the_box_size_in_the_window(
     """``verify``: a window's boxes carry the detector's and the verifier's scores, fused by the
     box's size at the window's input (not the frame's), at the fused operating point; the
     tracking thread verifies with its own copy of the verifier."""
-    import tlr.detector.runtime as runtime
     from tlr.classifier.verifier import fuse
 
-    scales = []
-
-    def window(*args):
-        scales.append(args[2])
-        return Window(*args)
-
-    monkeypatch.setattr(runtime, "Window", window)
+    scales = record_window_scales(monkeypatch)
     det = DetectorRuntime(threads=1)
     assert det.verifier is not None
     frame, truth = scene(60)   # 60 px: a 180 px window, the head 32 px at its input, 48 at the frame's

@@ -86,7 +86,6 @@ class DetectorRuntime:
         self.class_names = meta["tlr_class_names"]
         detect = meta["tlr_config"].get("detect", {})
         self.verifier = _open_verifier(verifier, path, backend)
-        self._verifier_backend = backend
         self._roi_verifier = None   # the tracking thread's own copy of the verifier (detect_rois with verify)
         #: the model's own operating point: windows around tracked lights (``detect_rois``) use it,
         #: as they are not verified
@@ -217,11 +216,7 @@ class DetectorRuntime:
             size = np.concatenate([size, looked[1]])
         if not len(dets):
             return dets
-        prob = self.verifier(frame, dets.xyxy)
-        fused = fuse(dets.score, prob, size, fusion)
-        dets.data["detector_score"], dets.data["light_prob"] = dets.score, prob
-        dets.score = fused
-        dets = dets[np.nonzero(fused >= thr)[0]]
+        dets = _fused(dets, self.verifier(frame, dets.xyxy), size, fusion, thr)
         if looked is not None and len(dets):   # a head seen in the frame and in its window: one box
             dets = dets[nms(dets.xyxy, dets.score, self.nms_iou)]
         order = np.argsort(-dets.score, kind="stable")
@@ -332,19 +327,15 @@ class DetectorRuntime:
         if not sum(counts):
             return found
         if self._roi_verifier is None:   # the tracking thread's own (a compiled request is not thread-safe)
-            self._roi_verifier = LightVerifier(self.verifier.path, backend=self._verifier_backend)
-        every = Detections.concatenate([d for d in found if len(d)])
-        prob = self._roi_verifier(frame, every.xyxy)
-        fused = fuse(every.score, prob, np.concatenate(sizes), fusion)
-        out, start = [], 0
-        for n, d in zip(counts, found):
-            if n:
-                d.data["detector_score"], d.data["light_prob"] = d.score, prob[start:start + n]
-                d.score = fused[start:start + n]
-                d = d[np.nonzero(d.score >= thr)[0]]
+            self._roi_verifier = LightVerifier(self.verifier.path, backend=self.verifier.backend)
+        prob = np.split(self._roi_verifier(frame, Detections.concatenate([d for d in found if len(d)]).xyxy),
+                        np.cumsum(counts)[:-1])
+        out = []
+        for d, p, side in zip(found, prob, sizes):
+            if len(d):
+                d = _fused(d, p, side, fusion, thr)
                 d = d[np.argsort(-d.score, kind="stable")]
             out.append(d)
-            start += n
         return out
 
     def _windows(self, frame: np.ndarray, boxes: np.ndarray, size: int, context: float, thr: float, zoom: float,
@@ -394,6 +385,15 @@ class DetectorRuntime:
             res = request.infer({0: batch})
             return [res[o] for o in outputs]
         return self._sess.run(None, {"image": cv2.dnn.blobFromImages(list(batch), 1.0 / 255.0, swapRB=True)})
+
+
+def _fused(dets: Detections, prob: np.ndarray, size: np.ndarray, fusion, thr: float) -> Detections:
+    """``dets`` scored by the fusion of their detector score and the verifier's ``prob`` (boxes
+    of longer side ``size`` at the detector's input), both kept in ``data``; those at ``thr``."""
+    fused = fuse(dets.score, prob, size, fusion)
+    dets.data["detector_score"], dets.data["light_prob"] = dets.score, prob
+    dets.score = fused
+    return dets[np.nonzero(fused >= thr)[0]]
 
 
 def _open_verifier(verifier, model_path: Path, backend: str):
